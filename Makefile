@@ -1,0 +1,44 @@
+# objnav-jax: two commands.
+#   make demo   - evaluate the best offline method on the built-in simulator
+#   make test   - run the whole test suite
+# Both create .venv in the repo root when it is absent.
+#
+# torch: TORCH_SPEC pins the CPU build that installs without a multi-GB CUDA download.
+# With a GPU:  make demo TORCH_SPEC='torch==2.13.0 --index-url https://download.pytorch.org/whl/cu128'
+PYTHON ?= python3
+VENV ?= .venv
+TORCH_SPEC ?= torch==2.13.0
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+export HF_HUB_OFFLINE := 1
+export TRANSFORMERS_OFFLINE := 1
+export TOKENIZERS_PARALLELISM := false
+
+.PHONY: demo test install install-dev bench table clean
+
+$(VENV)/.installed: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q $(TORCH_SPEC)
+	$(PIP) install -q -e .
+	touch $@
+
+$(VENV)/.installed-dev: $(VENV)/.installed
+	$(PIP) install -q -e '.[dev]'
+	touch $@
+
+install: $(VENV)/.installed
+install-dev: $(VENV)/.installed-dev
+
+demo: $(VENV)/.installed
+	$(PY) -m objnav_jax eval --config configs/demo.yaml --out runs/demo
+
+test: $(VENV)/.installed-dev
+	$(PY) -m pytest -q tests
+
+bench: $(VENV)/.installed-dev
+	$(PY) scripts/bench_sim.py --json results/bench_sim.json
+	$(PY) scripts/bench_maps.py --json results/bench_maps.json
+
+clean:
+	rm -rf runs .pytest_cache

@@ -1,0 +1,3 @@
+from objnav_jax.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,98 @@
+"""Command line: ``objnav-jax {eval,episodes} ...`` (also ``python -m objnav_jax``).
+
+Every user error (bad config, episode file, missing scene, missing simulator) ends with a
+one-line message on stderr and exit code 2; results already written are kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from objnav_jax.errors import UserError
+
+__all__ = ["main"]
+
+
+def _add_config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", required=True, help="YAML config file (see configs/)")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override one config value; repeatable",
+    )
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="objnav-jax", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    ev = sub.add_parser("eval", help="evaluate an agent on a dataset of episodes")
+    _add_config_args(ev)
+    ev.add_argument("--out", required=True, help="output directory (episodes.jsonl, summary.json, ...)")
+    ev.add_argument("--episodes", type=int, default=None, help="evaluate only the first N episodes")
+    ev.add_argument("--seed", type=int, default=None, help="dataset seed of the built-in simulator")
+    ev.add_argument("--resume", action="store_true", help="skip episodes already in episodes.jsonl")
+    ev.add_argument("--ray", action="store_true", help="run on a Ray cluster (workers/)")
+    ev.add_argument("--ray-address", default=None, help="address of an existing Ray cluster")
+
+    ep = sub.add_parser("episodes", help="write an ObjectNav v1 dataset of built-in scenes")
+    _add_config_args(ep)
+    ep.add_argument("--scenes", type=int, required=True, help="number of scenes K")
+    ep.add_argument("--per-scene", type=int, required=True, help="episodes per scene M")
+    ep.add_argument("--seed", type=int, default=0, help="scene and episode seed")
+    ep.add_argument("--out", required=True, help="output path, *.json.gz")
+    return parser
+
+
+def _run(args: argparse.Namespace) -> int:
+    from objnav_jax.config import load_config
+
+    overrides = list(args.overrides)
+    if args.command == "eval":
+        if args.seed is not None:
+            overrides.append(f"dataset.seed={args.seed}")
+        if args.episodes is not None:
+            if args.episodes < 1:
+                raise UserError(f"--episodes: expected a positive number, got {args.episodes}")
+            overrides.append(f"dataset.max_episodes={args.episodes}")
+        if args.ray_address:
+            overrides.append(f"ray.address={args.ray_address}")
+        cfg = load_config(args.config, overrides)
+        if args.ray or args.ray_address:
+            from workers.driver import run_distributed
+
+            run_distributed(cfg, Path(args.out), resume=args.resume)
+        else:
+            from objnav_jax.eval.runner import run_evaluation
+
+            run_evaluation(cfg, Path(args.out), resume=args.resume)
+        return 0
+    if args.command == "episodes":
+        cfg = load_config(args.config, overrides)
+        if args.scenes < 1 or args.per_scene < 1:
+            raise UserError("--scenes and --per-scene must be positive")
+        if not str(args.out).endswith(".json.gz"):
+            raise UserError(f"--out {args.out}: expected a *.json.gz path")
+        from objnav_jax.sim.procedural.dataset import generate_dataset
+
+        path = generate_dataset(cfg, args.scenes, args.per_scene, args.seed, Path(args.out))
+        print(f"wrote {path}")
+        return 0
+    raise AssertionError(args.command)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _build_parser().parse_args(argv)
+    try:
+        return _run(args)
+    except UserError as err:
+        print(f"objnav-jax: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("objnav-jax: interrupted; results written so far are kept (use --resume)", file=sys.stderr)
+        return 130
