@@ -1,0 +1,118 @@
+"""The typed config: YAML files load into frozen dataclasses; bad files fail with one line."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from objnav_jax.config import Config, ConfigError, config_to_dict, dump_config, load_config, parse_config
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((REPO / "configs").rglob("*.yaml"))
+NON_CONFIG_YAML = {"prompts.yaml", "target_descriptions.yaml"}
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "c.yaml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("path", [p for p in CONFIGS if p.name not in NON_CONFIG_YAML], ids=lambda p: p.name)
+def test_every_shipped_config_loads(path: Path) -> None:
+    cfg = load_config(path)
+    assert isinstance(cfg, Config)
+
+
+def test_defaults_follow_habitat_objectnav_hm3d() -> None:
+    cfg = load_config(None)
+    assert cfg.sim.hfov_deg == 79.0
+    assert cfg.sim.camera_height_m == 0.88
+    assert (cfg.sim.min_depth_m, cfg.sim.max_depth_m) == (0.5, 5.0)
+    assert cfg.sim.agent_radius_m == 0.18
+    assert cfg.sim.forward_step_m == 0.25 and cfg.sim.turn_angle_deg == 30.0
+    assert cfg.sim.max_steps == 500
+    assert cfg.eval.success_distance_m == 0.1
+    assert (cfg.map.size_cells, cfg.map.resolution_m, cfg.map.num_channels) == (600, 0.05, 20)
+
+
+def test_config_is_frozen_and_hashable() -> None:
+    cfg = load_config(None)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.sim.width = 3  # type: ignore[misc]
+    assert hash(cfg.map) == hash(load_config(None).map)
+
+
+def test_overrides_parse_yaml_scalars() -> None:
+    cfg = load_config(None, ["sim.width=640", "agent.selector=nearest", "map.value_decay=0.25", "eval.progress=false"])
+    assert cfg.sim.width == 640 and cfg.agent.selector == "nearest"
+    assert cfg.map.value_decay == 0.25 and cfg.eval.progress is False
+
+
+def test_int_is_accepted_for_float_but_not_the_reverse() -> None:
+    assert load_config(None, ["sim.hfov_deg=90"]).sim.hfov_deg == 90.0
+    with pytest.raises(ConfigError, match=r"sim\.width: expected int"):
+        load_config(None, ["sim.width=1.5"])
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("sim:\n  widht: 3\n", r"c\.yaml: sim\.widht: unknown key"),
+        ("simm:\n  width: 3\n", r"c\.yaml: simm: unknown section"),
+        ("sim:\n  width: wide\n", r"c\.yaml: sim\.width: expected int, got 'wide'"),
+        ("sim:\n  width: -3\n", r"c\.yaml: sim\.width: -3 is out of range"),
+        ("agent:\n  selector: greedy\n", r"c\.yaml: agent\.selector: expected one of"),
+        ("sim:\n  min_depth_m: 6.0\n", r"min_depth_m must be below"),
+        ("sim: [1, 2]\n", r"c\.yaml: sim: expected a mapping"),
+        ("sim:\n  width: [\n", r"c\.yaml: line \d+ not valid YAML"),
+        ("vlm:\n  backend: transformers\n", r"vlm\.model is required"),
+    ],
+)
+def test_bad_configs_name_the_file_and_key(tmp_path: Path, text: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message) as info:
+        load_config(_write(tmp_path, text))
+    assert "\n" not in str(info.value)
+
+
+def test_bad_override_is_an_error() -> None:
+    with pytest.raises(ConfigError, match="section.key=value"):
+        load_config(None, ["sim.width"])
+    with pytest.raises(ConfigError, match="unknown key"):
+        load_config(None, ["sim.nope=1"])
+
+
+def test_resolved_config_round_trips(tmp_path: Path) -> None:
+    cfg = load_config(None, ["sim.width=320", "dataset.seed=7"])
+    dump_config(cfg, tmp_path / "config.yaml")
+    again = parse_config(yaml.safe_load((tmp_path / "config.yaml").read_text()))
+    assert again == cfg
+    assert config_to_dict(again)["dataset"]["seed"] == 7
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("sim:\n  widht: 3\n", "sim.widht: unknown key"),
+        ("sim:\n  width: 0\n", "sim.width: 0 is out of range"),
+    ],
+)
+def test_cli_exits_2_with_one_line_and_no_traceback(tmp_path: Path, text: str, needle: str) -> None:
+    cfg = _write(tmp_path, text)
+    proc = subprocess.run(
+        [sys.executable, "-m", "objnav_jax", "eval", "--config", str(cfg), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0]
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "out").exists()
