@@ -1,0 +1,130 @@
+"""Semantic sources: the simulator's ground truth, noisy ground truth, or a detector backend.
+
+``gt`` passes the simulator's category image through (the paper's "with ground truth semantic").
+``noisy`` reproduces the paper's detection failure modes (VI) on the ground truth, per
+environment, deterministically from (agent.seed, episode salt, step):
+
+* missed detections: an object instance is never labelled with probability ``miss_rate``
+  (drawn once per instance and episode, so a missed goal stays missed -> max_steps);
+* false positives: with probability ``false_positive_rate`` a frame gets a wrong blob of a goal
+  category (1/8 of the image side) -> the agent may stop at it (stopped_too_far);
+* position offsets: every instance's labels shift sideways by a per-instance offset drawn from
+  N(0, offset_m) metres, converted to pixels at each pixel's depth -> labels land beside the
+  object.
+
+``detector`` calls a backend ``rgb u8 [B, H, W, 3] -> category ids i32 [B, H, W]`` (the hook);
+none ships offline, so it must be passed to the agent.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from objnav_jax.categories import GOAL_CATEGORIES, category_id
+from objnav_jax.config import Config, DetectionConfig
+from objnav_jax.errors import UserError
+
+__all__ = ["Detector", "NoiseParams", "noisy_labels", "resolve_detector"]
+
+Detector = Callable[["jnp.ndarray"], "jnp.ndarray"]  # rgb u8 [B, H, W, 3] -> i32 [B, H, W]
+
+_GOAL_IDS = tuple(category_id(c) for c in GOAL_CATEGORIES)
+
+
+class NoiseParams(NamedTuple):
+    """Static noise settings (hashable, a jit static argument)."""
+
+    miss_rate: float
+    false_positive_rate: float
+    offset_m: float
+    focal_px: float
+
+    @classmethod
+    def from_config(cls, det: DetectionConfig, focal_px: float) -> "NoiseParams":
+        return cls(det.miss_rate, det.false_positive_rate, det.offset_m, float(focal_px))
+
+
+def _hash_uniform(ids: jnp.ndarray, salt: jnp.ndarray) -> jnp.ndarray:
+    """f32 in [0, 1) from uint32 ids and a uint32 salt (a murmur3 finaliser); same shape as ids."""
+    h = ids.astype(jnp.uint32) * jnp.uint32(0x9E3779B1) ^ salt.astype(jnp.uint32)
+    h = h ^ (h >> 16)
+    h = h * jnp.uint32(0x85EBCA6B)
+    h = h ^ (h >> 13)
+    h = h * jnp.uint32(0xC2B2AE35)
+    h = h ^ (h >> 16)
+    return (h >> 8).astype(jnp.float32) / jnp.float32(1 << 24)
+
+
+def _noisy_one(
+    params: NoiseParams,
+    key: jnp.ndarray,
+    semantic: jnp.ndarray,
+    instance: jnp.ndarray,
+    depth: jnp.ndarray,
+    salt: jnp.ndarray,
+) -> jnp.ndarray:
+    """One frame: semantic i32 [H, W], instance i32 [H, W], depth f32 [H, W] (m), salt u32 [] ->
+    noisy category ids i32 [H, W]."""
+    h, w = semantic.shape
+    label = semantic.astype(jnp.int32)
+    if params.miss_rate > 0.0:
+        missed = _hash_uniform(instance, salt) < params.miss_rate
+        label = jnp.where(missed & (instance > 0), 0, label)
+    if params.offset_m > 0.0:
+        u1 = _hash_uniform(instance, salt ^ jnp.uint32(0x5BD1E995))
+        u2 = _hash_uniform(instance, salt ^ jnp.uint32(0x27D4EB2F))
+        normal = jnp.sqrt(-2.0 * jnp.log1p(-u1)) * jnp.cos(2.0 * jnp.pi * u2)  # Box-Muller
+        shift_m = params.offset_m * normal
+        z = jnp.maximum(depth, 0.1)
+        du = jnp.round(params.focal_px * shift_m / z).astype(jnp.int32)
+        cols = jnp.arange(w, dtype=jnp.int32)[None, :] + du
+        rows = jnp.broadcast_to(jnp.arange(h, dtype=jnp.int32)[:, None], (h, w))
+        src = jnp.where(label > 0, label, 0)
+        dest = jnp.where((label > 0) & (cols >= 0) & (cols < w), rows * w + cols, h * w)
+        label = jnp.zeros(h * w, jnp.int32).at[dest.ravel()].max(src.ravel(), mode="drop").reshape(h, w)
+    if params.false_positive_rate > 0.0:
+        k_fire, k_r, k_c, k_cat = jax.random.split(key, 4)
+        fire = jax.random.uniform(k_fire) < params.false_positive_rate
+        bh, bw = max(h // 8, 1), max(w // 8, 1)
+        r0 = jax.random.randint(k_r, (), h // 3, max(h - bh, h // 3 + 1))
+        c0 = jax.random.randint(k_c, (), 0, max(w - bw, 1))
+        cat = jnp.asarray(_GOAL_IDS, jnp.int32)[jax.random.randint(k_cat, (), 0, len(_GOAL_IDS))]
+        rr = jnp.arange(h)[:, None]
+        cc = jnp.arange(w)[None, :]
+        blob = fire & (rr >= r0) & (rr < r0 + bh) & (cc >= c0) & (cc < c0 + bw)
+        label = jnp.where(blob, cat, label)
+    return label
+
+
+@partial(jax.jit, static_argnums=0)
+def noisy_labels(
+    params: NoiseParams,
+    seed: jnp.ndarray,
+    step: jnp.ndarray,
+    semantic: jnp.ndarray,
+    instance: jnp.ndarray,
+    depth: jnp.ndarray,
+    salt: jnp.ndarray,
+) -> jnp.ndarray:
+    """Batched noisy ground truth: seed u32 [], step i32 [B], semantic/instance i32 [B, H, W],
+    depth f32 [B, H, W], salt u32 [B] (one per episode) -> i32 [B, H, W]."""
+    base = jax.random.PRNGKey(seed)
+    keys = jax.vmap(lambda s, t: jax.random.fold_in(jax.random.fold_in(base, s), t))(salt, step)
+    return jax.vmap(partial(_noisy_one, params))(keys, semantic, instance, depth, salt)
+
+
+def resolve_detector(cfg: Config, detector: Detector | None) -> Detector | None:
+    """The detector for ``detection.mode=detector`` (None for the other modes); a UserError
+    when that mode is asked for without a backend."""
+    if cfg.detection.mode != "detector":
+        return None
+    if detector is None:
+        raise UserError(
+            "detection.mode=detector: no detector backend is bundled; pass one to the agent "
+            "(objnav_jax.agent.BatchAgent(..., detector=fn), fn: rgb u8 [B,H,W,3] -> ids i32 [B,H,W])"
+        )
+    return detector

@@ -1,0 +1,138 @@
+"""Aggregate episode records into ``summary.json`` and ``summary.md``.
+
+A record is one line of ``episodes.jsonl`` (see :mod:`objnav_jax.eval.runner`). Rates are
+fractions in [0, 1]; distances are metres; ``env_steps`` counts actions taken by all episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any, Iterable
+
+from objnav_jax.config import Config, config_to_dict
+
+__all__ = ["SUMMARY_JSON", "SUMMARY_MD", "failure_key", "summarize", "summary_markdown", "write_summary"]
+
+SUMMARY_JSON = "summary.json"
+SUMMARY_MD = "summary.md"
+
+
+def failure_key(reason: str | None) -> str:
+    """The failure_reasons bucket of a record: 'success', 'max_steps', ..., or 'error'."""
+    if reason is None:
+        return "success"
+    return "error" if reason.startswith("error") else reason
+
+
+def _mean(values: Iterable[float | None]) -> float | None:
+    vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
+    return sum(vals) / len(vals) if vals else None
+
+
+def _rates(records: list[dict]) -> dict[str, Any]:
+    n = len(records)
+    return {
+        "episodes": n,
+        "success_rate": sum(bool(r["success"]) for r in records) / n if n else None,
+        "spl": sum(float(r["spl"] or 0.0) for r in records) / n if n else None,
+        "soft_spl": sum(float(r["soft_spl"] or 0.0) for r in records) / n if n else None,
+        "distance_to_goal": _mean(r.get("distance_to_goal") for r in records),
+    }
+
+
+def summarize(
+    records: list[dict],
+    cfg: Config,
+    *,
+    wall_s: float | None = None,
+    model_stats: dict | None = None,
+) -> dict:
+    """Summary of finished episodes.
+
+    SR, SPL and SoftSPL average over every episode (an errored one counts as a failure with
+    SPL 0, as habitat-lab counts it); distance_to_goal averages the finite values. ``wall_s``
+    is the run's wall time (default: the sum of the records' wall_s).
+    """
+    summary = _rates(records)
+    per_cat: dict[str, list[dict]] = defaultdict(list)
+    for r in records:
+        per_cat[r["object_category"]].append(r)
+    summary["per_category"] = {c: _rates(rs) for c, rs in sorted(per_cat.items())}
+    summary["failure_reasons"] = dict(sorted(Counter(failure_key(r["failure_reason"]) for r in records).items()))
+    env_steps = int(sum(int(r["num_steps"]) for r in records))
+    if wall_s is None:
+        wall_s = float(sum(float(r.get("wall_s") or 0.0) for r in records))
+    summary["env_steps"] = env_steps
+    summary["wall_s"] = round(float(wall_s), 3)
+    summary["env_steps_per_s"] = env_steps / wall_s if wall_s > 0 else None
+    summary["vlm_calls"] = int(sum(int(r.get("vlm_calls") or 0) for r in records))
+    summary["vlm_fallbacks"] = int(sum(int(r.get("vlm_fallbacks") or 0) for r in records))
+    if model_stats:
+        summary["model_stats"] = model_stats
+    summary["config"] = config_to_dict(cfg)
+    return summary
+
+
+def _fmt(value: Any, pct: bool = False) -> str:
+    if value is None:
+        return "-"
+    if pct:
+        return f"{100.0 * value:.1f}"
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    return str(value)
+
+
+def summary_markdown(summary: dict) -> str:
+    """The summary as markdown tables (overall, per category, failure reasons)."""
+    cfg = summary.get("config", {})
+    agent, det = cfg.get("agent", {}), cfg.get("detection", {})
+    lines = [
+        f"# Evaluation: selector `{agent.get('selector', '?')}`, detection `{det.get('mode', '?')}`",
+        "",
+        "| episodes | SR (%) | SPL | SoftSPL | distance to goal (m) | env steps | wall (s) | env steps/s |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| {} | {} | {} | {} | {} | {} | {} | {} |".format(
+            summary["episodes"],
+            _fmt(summary["success_rate"], pct=True),
+            _fmt(summary["spl"]),
+            _fmt(summary["soft_spl"]),
+            _fmt(summary["distance_to_goal"]),
+            summary["env_steps"],
+            _fmt(summary["wall_s"]),
+            _fmt(summary["env_steps_per_s"]),
+        ),
+        "",
+        "| category | episodes | SR (%) | SPL | SoftSPL |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    for cat, s in summary["per_category"].items():
+        lines.append(
+            f"| {cat} | {s['episodes']} | {_fmt(s['success_rate'], pct=True)} | {_fmt(s['spl'])} | {_fmt(s['soft_spl'])} |"
+        )
+    lines += ["", "| outcome | episodes |", "| --- | ---: |"]
+    lines += [f"| {k} | {v} |" for k, v in summary["failure_reasons"].items()]
+    if summary.get("vlm_calls"):
+        lines += ["", f"VLM calls: {summary['vlm_calls']}, fallbacks: {summary['vlm_fallbacks']}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(out_dir: str | Path, summary: dict) -> None:
+    """Write ``out_dir/summary.json`` (strict JSON, non-finite floats as null) and ``summary.md``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+
+    (out_dir / SUMMARY_JSON).write_text(json.dumps(clean(summary), indent=2) + "\n")
+    (out_dir / SUMMARY_MD).write_text(summary_markdown(summary))
