@@ -1,0 +1,150 @@
+"""Prompt templates (configs/prompts.yaml), offline target descriptions
+(configs/target_descriptions.yaml) and the on-disk cache of model-generated ones."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import string
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import yaml
+
+from objnav_jax.categories import CATEGORIES
+from objnav_jax.errors import UserError
+
+__all__ = [
+    "PLACEHOLDERS",
+    "Prompts",
+    "TargetDescriptionCache",
+    "display_name",
+    "fill",
+    "format_points",
+    "load_prompts",
+    "load_target_descriptions",
+]
+
+# Placeholders each template may use.
+PLACEHOLDERS: dict[str, frozenset[str]] = {
+    "caption": frozenset(),
+    "describe_target": frozenset({"target"}),
+    "select_frontier": frozenset({"points", "semantic_info", "target"}),
+}
+
+
+@dataclass(frozen=True)
+class Prompts:
+    caption: str
+    describe_target: str
+    select_frontier: str
+
+
+def display_name(category: str) -> str:
+    """How a category is named in a prompt: ``tv_monitor`` -> ``tv monitor``."""
+    return category.replace("_", " ")
+
+
+def format_points(points: Sequence[Sequence[float]]) -> str:
+    """``[(x1, y1), (x2, y2)]`` with integer pixel coordinates."""
+    return "[" + ", ".join(f"({round(float(x))}, {round(float(y))})" for x, y in points) + "]"
+
+
+def _fields(template: str) -> set[str]:
+    return {name for _, name, _, _ in string.Formatter().parse(template) if name is not None}
+
+
+def fill(template: str, **values: str) -> str:
+    """``template.format(**values)`` where unused values are allowed and unknown fields raise."""
+    missing = _fields(template) - values.keys()
+    if missing:
+        raise UserError(f"prompt template uses unknown placeholder(s) {sorted(missing)}: {template[:60]!r}")
+    return template.format(**values)
+
+
+def load_prompts(path: str | Path) -> Prompts:
+    """Read and check a prompts file: the three keys, strings, known placeholders only."""
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"vlm.prompts_file={path}: file not found")
+    try:
+        raw = yaml.safe_load(p.read_text())
+    except yaml.YAMLError:
+        raise UserError(f"{path}: not valid YAML") from None
+    if not isinstance(raw, dict) or set(raw) != set(PLACEHOLDERS):
+        raise UserError(f"{path}: expected exactly the keys {sorted(PLACEHOLDERS)}")
+    for key, allowed in PLACEHOLDERS.items():
+        if not isinstance(raw[key], str) or not raw[key].strip():
+            raise UserError(f"{path}: {key} must be a non-empty string")
+        try:
+            unknown = _fields(raw[key]) - allowed
+        except ValueError as err:
+            raise UserError(f"{path}: {key}: {err}") from None
+        if unknown:
+            raise UserError(f"{path}: {key} uses unknown placeholder(s) {sorted(unknown)} (allowed: {sorted(allowed)})")
+    return Prompts(**{k: raw[k].strip() for k in PLACEHOLDERS})
+
+
+def load_target_descriptions(path: str | Path) -> dict[str, str]:
+    """category -> T_target sentence; every category of objnav_jax.categories must be present."""
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"vlm.target_descriptions_file={path}: file not found")
+    try:
+        raw = yaml.safe_load(p.read_text())
+    except yaml.YAMLError:
+        raise UserError(f"{path}: not valid YAML") from None
+    if not isinstance(raw, dict):
+        raise UserError(f"{path}: expected a mapping category -> sentence")
+    missing = [c for c in CATEGORIES if not isinstance(raw.get(c), str) or not raw[c].strip()]
+    if missing:
+        raise UserError(f"{path}: no description for {', '.join(missing)}")
+    return {c: raw[c].strip() for c in CATEGORIES}
+
+
+class TargetDescriptionCache:
+    """Model-generated T_target per category, cached in one YAML file per (model, prompt).
+
+    ``get`` generates the missing categories in one batch and stores them; a category whose
+    generation failed (None) gets ``fallback[category]`` and is not stored, so a later run retries.
+    """
+
+    def __init__(self, cache_dir: str | Path, model_key: str, fallback: dict[str, str]):
+        self.cache_dir = Path(cache_dir)
+        self.model_key = model_key
+        self.fallback = fallback
+        self._lock = threading.Lock()
+
+    def path(self, prompt: str) -> Path:
+        digest = hashlib.sha256(f"{self.model_key}\n{prompt}".encode()).hexdigest()[:16]
+        return self.cache_dir / f"target_descriptions_{digest}.yaml"
+
+    def _read(self, path: Path) -> dict[str, str]:
+        if not path.is_file():
+            return {}
+        raw = yaml.safe_load(path.read_text()) or {}
+        return dict(raw.get("descriptions", {}))
+
+    def get(
+        self,
+        categories: Sequence[str],
+        prompt: str,
+        generate: Callable[[list[str]], list[str | None]],
+    ) -> list[str]:
+        """Descriptions for ``categories``; ``generate(missing)`` is called at most once."""
+        with self._lock:
+            path = self.path(prompt)
+            known = self._read(path)
+            missing = sorted({c for c in categories if c not in known})
+            if missing:
+                fresh = {c: r.strip() for c, r in zip(missing, generate(missing)) if r and r.strip()}
+                if fresh:
+                    known.update(fresh)
+                    self.cache_dir.mkdir(parents=True, exist_ok=True)
+                    tmp = path.with_suffix(f".tmp{os.getpid()}")
+                    body = {"model": self.model_key, "prompt": prompt, "descriptions": known}
+                    tmp.write_text(yaml.safe_dump(body, sort_keys=True, allow_unicode=True))
+                    os.replace(tmp, path)
+            return [known.get(c) or self.fallback[c] for c in categories]
