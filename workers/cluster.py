@@ -1,0 +1,209 @@
+"""Local Ray clusters bound to 127.0.0.1: ``connect`` for the driver, ``LocalHead`` for a real head.
+
+``connect(cfg)`` joins ``cfg.ray.address`` or starts a throwaway in-process cluster
+(``ray.init``), which ``ray.shutdown()`` ends. ``LocalHead`` runs ``ray start --head --block``
+in a session of its own with every port chosen free at start, token authentication (the
+token lives under a private ``HOME``) and its own ``--temp-dir``; ``stop()`` ends exactly
+that cluster's processes and never calls ``ray stop`` (which stops every cluster of the user).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["LocalHead", "connect", "free_port"]
+
+LOOPBACK = "127.0.0.1"
+_LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that is free right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((LOOPBACK, 0))
+        return s.getsockname()[1]
+
+
+def connect(cfg, num_cpus: float | None = None) -> bool:
+    """Connect this process to Ray; returns True when it started a local cluster of its own.
+
+    Inside a Ray job (``ray job submit``) ``ray.init()`` joins the job's cluster; with
+    ``ray.address`` set it joins that cluster; otherwise it starts one on 127.0.0.1 with enough
+    CPUs for the workers and the model actor (at least this machine's count).
+    """
+    import ray
+
+    if ray.is_initialized():
+        return False
+    quiet = {"log_to_driver": False, "configure_logging": True, "logging_level": logging.WARNING}
+    if cfg.ray.address or os.environ.get("RAY_ADDRESS") or os.environ.get("RAY_JOB_ID"):
+        ray.init(address=cfg.ray.address or None, **quiet)
+        return False
+    for key, value in _LOOPBACK_ENV.items():
+        os.environ.setdefault(key, value)
+    if num_cpus is None:
+        needed = cfg.ray.num_workers * cfg.ray.cpus_per_worker + cfg.ray.model_actor_cpus
+        num_cpus = max(os.cpu_count() or 1, int(needed + 0.999))
+    ray.init(
+        num_cpus=int(num_cpus),
+        num_gpus=int(cfg.vlm.num_gpus + 0.999) if cfg.vlm.num_gpus else None,
+        include_dashboard=False,
+        _node_ip_address=LOOPBACK,
+        **quiet,
+    )
+    return True
+
+
+def _tree(root: int) -> list[int]:
+    """Process ids below ``root`` in the process tree or in its process group (from /proc)."""
+    children: dict[int, list[int]] = {}
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        pid, ppid, pgrp = int(entry.name), int(fields[1]), int(fields[2])
+        children.setdefault(ppid, []).append(pid)
+        if pgrp == root and pid != root:
+            found.append(pid)
+    todo = [root]
+    while todo:
+        kids = children.get(todo.pop(), [])
+        found += kids
+        todo += kids
+    return sorted(set(found))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@dataclass
+class LocalHead:
+    """A real Ray head (``ray start --head --block``) on 127.0.0.1, private to its owner.
+
+    ``env`` is the environment a client of this cluster needs (``HOME`` holding the token,
+    ``RAY_ADDRESS``, the venv's ``bin`` first on ``PATH`` so that a job's ``python`` is this
+    interpreter). Use as a context manager or call :meth:`stop`.
+    """
+
+    base_dir: Path
+    num_cpus: int = 2
+    address: str = ""  # GCS host:port
+    dashboard_url: str = ""  # job submission / dashboard, http://127.0.0.1:port
+    env: dict = field(default_factory=dict)
+    process: subprocess.Popen | None = None
+
+    def start(self, timeout_s: float = 120.0) -> "LocalHead":
+        self.base_dir = Path(self.base_dir)
+        home, temp_dir = self.base_dir / "home", self.base_dir / "t"
+        home.mkdir(parents=True, exist_ok=True)
+        bin_dir = str(Path(sys.executable).parent)
+        port, dash = free_port(), free_port()
+        self.address, self.dashboard_url = f"{LOOPBACK}:{port}", f"http://{LOOPBACK}:{dash}"
+        self.env = {
+            **os.environ,
+            **_LOOPBACK_ENV,
+            "HOME": str(home),
+            "PATH": bin_dir + os.pathsep + os.environ.get("PATH", ""),
+            "RAY_ADDRESS": self.address,
+            "RAY_API_SERVER_ADDRESS": self.dashboard_url,
+        }
+        self.env.pop("RAY_AUTH_TOKEN", None)
+        self.env.pop("RAY_AUTH_TOKEN_PATH", None)
+        ray_cli = [str(Path(bin_dir) / "ray")]
+        subprocess.run(
+            [*ray_cli, "get-auth-token", "--generate"], env=self.env, check=True,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=60,
+        )
+        ports = {
+            "--port": port, "--dashboard-port": dash,
+            "--ray-client-server-port": free_port(), "--dashboard-agent-listen-port": free_port(),
+            "--dashboard-agent-grpc-port": free_port(), "--runtime-env-agent-port": free_port(),
+            "--metrics-export-port": free_port(), "--node-manager-port": free_port(),
+            "--object-manager-port": free_port(),
+        }
+        cmd = [
+            *ray_cli, "start", "--head", "--block", "--node-ip-address", LOOPBACK,
+            "--dashboard-host", LOOPBACK, "--include-dashboard", "true",
+            "--num-cpus", str(self.num_cpus), "--temp-dir", str(temp_dir), "--disable-usage-stats",
+            *(str(x) for kv in ports.items() for x in kv),
+        ]
+        log = (self.base_dir / "head.log").open("wb")
+        self.process = subprocess.Popen(
+            cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+        )
+        try:
+            self._wait_ready(timeout_s)
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def _wait_ready(self, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                raise RuntimeError(f"ray start exited with {self.process.returncode}; see {self.base_dir}/head.log")
+            try:
+                urllib.request.urlopen(f"{self.dashboard_url}/api/version", timeout=2)
+                return
+            except urllib.error.HTTPError:
+                return  # it answers (401 without a token): the job server is up
+            except (OSError, urllib.error.URLError):
+                time.sleep(0.5)
+        raise TimeoutError(f"Ray head not ready after {timeout_s:.0f} s; see {self.base_dir}/head.log")
+
+    def pids(self) -> list[int]:
+        """The live processes of this cluster: ``ray start`` and everything below it."""
+        if self.process is None:
+            return []
+        return [p for p in [self.process.pid, *_tree(self.process.pid)] if _alive(p)]
+
+    def stop(self, grace_s: float = 20.0) -> None:
+        """SIGTERM ``ray start --block`` (it ends its node's processes), then SIGKILL what is left
+        of this cluster's process tree and session. Other clusters are untouched."""
+        if self.process is None:
+            return
+        tree = self.pids()
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGTERM)
+            try:
+                self.process.wait(grace_s)
+            except subprocess.TimeoutExpired:
+                pass
+        for pid in sorted(set(tree + _tree(self.process.pid)) - {self.process.pid}):
+            if _alive(pid):
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        self.process.kill()
+        self.process.wait()
+        self.process = None
+        deadline = time.monotonic() + grace_s
+        while any(_alive(p) for p in tree) and time.monotonic() < deadline:
+            time.sleep(0.1)
+
+    def __enter__(self) -> "LocalHead":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
