@@ -1,0 +1,122 @@
+"""Ground truth for metrics and episode sampling: navigability and geodesic distances.
+
+Independent of the agent's planner: the geodesic field is scikit-fmm's fast marching on the
+scene grid, restricted to cells where the agent disc fits. All arrays are [N, M] over the
+scene grid (objnav_jax.sim.procedural.scene frames); distances are metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import skfmm
+from scipy import ndimage
+
+from objnav_jax.sim.procedural.scene import CELL_M, Scene, SceneObject, world_to_cell
+
+__all__ = [
+    "OBSTACLE_MIN_M",
+    "disc_offsets",
+    "geodesic_field",
+    "lookup_distance",
+    "obstacles",
+    "object_distance",
+    "traversible",
+    "view_point_cells",
+]
+
+OBSTACLE_MIN_M = 0.05  # columns taller than this block the agent (metres)
+
+
+def obstacles(scene: Scene) -> np.ndarray:
+    """bool [N, M]: cells that block the agent (walls, furniture, clutter)."""
+    return scene.height > OBSTACLE_MIN_M
+
+
+def disc_offsets(radius_m: float) -> np.ndarray:
+    """int32 [K, 2] (d_row, d_col) of the cells whose square comes nearer than ``radius_m``
+    to the centre of cell (0, 0): an agent disc at a cell centre overlaps exactly these."""
+    k = int(np.ceil(radius_m / CELL_M)) + 1
+    d = np.arange(-k, k + 1)
+    dr, dc = np.meshgrid(d, d, indexing="ij")
+    gap_r = np.maximum(np.abs(dr) - 0.5, 0.0) * CELL_M
+    gap_c = np.maximum(np.abs(dc) - 0.5, 0.0) * CELL_M
+    inside = gap_r**2 + gap_c**2 < radius_m**2
+    return np.stack([dr[inside], dc[inside]], axis=1).astype(np.int32)
+
+
+def traversible(scene: Scene, radius_m: float) -> np.ndarray:
+    """bool [N, M]: cells whose centre can hold the agent disc of ``radius_m`` without
+    touching an obstacle cell (the same rule the dynamics apply at any position)."""
+    off = disc_offsets(radius_m)
+    k = int(np.abs(off).max())
+    structure = np.zeros((2 * k + 1, 2 * k + 1), dtype=bool)
+    structure[off[:, 0] + k, off[:, 1] + k] = True
+    return ~ndimage.binary_dilation(obstacles(scene), structure=structure)
+
+
+def view_point_cells(scene: Scene, trav: np.ndarray, obj: SceneObject, max_dist_m: float,
+                     stride: int, max_points: int, rng: np.random.Generator) -> np.ndarray:
+    """int32 [P, 2] (row, col) traversible cells within ``max_dist_m`` of the object's footprint,
+    on a lattice of ``stride`` cells, at most ``max_points`` (a random subset if more)."""
+    pad = int(np.ceil(max_dist_m / CELL_M)) + 1
+    n, m = trav.shape
+    r0, r1 = max(obj.r0 - pad, 0), min(obj.r1 + pad, n)
+    c0, c1 = max(obj.c0 - pad, 0), min(obj.c1 + pad, m)
+    rows, cols = np.meshgrid(np.arange(r0, r1), np.arange(c0, c1), indexing="ij")
+    gap_r = np.maximum(np.maximum(obj.r0 - (rows + 0.5), rows + 0.5 - obj.r1), 0.0)
+    gap_c = np.maximum(np.maximum(obj.c0 - (cols + 0.5), cols + 0.5 - obj.c1), 0.0)
+    near = np.hypot(gap_r, gap_c) * CELL_M <= max_dist_m
+    lattice = (rows % stride == 0) & (cols % stride == 0)
+    ok = near & lattice & trav[r0:r1, c0:c1]
+    cells = np.stack([rows[ok], cols[ok]], axis=1).astype(np.int32)
+    if len(cells) > max_points:
+        cells = cells[np.sort(rng.choice(len(cells), max_points, replace=False))]
+    return cells
+
+
+def geodesic_field(trav: np.ndarray, goal_cells: np.ndarray) -> np.ndarray:
+    """float32 [N, M] geodesic metres from the nearest goal cell (int [P, 2] (row, col)) over
+    traversible cells, by fast marching; inf on cells that are blocked or unreachable."""
+    out = np.full(trav.shape, np.inf, dtype=np.float32)
+    goal = np.zeros(trav.shape, dtype=bool)
+    if len(goal_cells):
+        goal[goal_cells[:, 0], goal_cells[:, 1]] = True
+    goal &= trav
+    if not goal.any():
+        return out
+    phi = np.ma.MaskedArray(np.where(goal, 0.0, 1.0), mask=~trav)
+    dist = skfmm.distance(phi, dx=CELL_M)
+    reach = ~np.ma.getmaskarray(dist)
+    # fast marching only reaches the cells connected to a goal; the rest stay inf
+    labels, _ = ndimage.label(trav)
+    connected = np.isin(labels, np.unique(labels[goal]))
+    keep = reach & connected
+    out[keep] = np.asarray(dist.data, dtype=np.float32)[keep]
+    return out
+
+
+def lookup_distance(field: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """float32 [B] geodesic metres at world (x, z) [B]: the minimum over the 2 x 2 nearest
+    cell centres of field + straight distance to that centre (exact 0 on a goal cell centre);
+    inf when none of them is reachable."""
+    row, col = world_to_cell(x, z)
+    r0, c0 = np.floor(row - 0.5).astype(np.int64), np.floor(col - 0.5).astype(np.int64)
+    n, m = field.shape
+    best = np.full(np.shape(x), np.inf, dtype=np.float64)
+    for dr in (0, 1):
+        for dc in (0, 1):
+            r, c = np.clip(r0 + dr, 0, n - 1), np.clip(c0 + dc, 0, m - 1)
+            d = np.hypot(row - (r + 0.5), col - (c + 0.5)) * CELL_M
+            best = np.minimum(best, field[r, c] + d)
+    return best.astype(np.float32)
+
+
+def object_distance(objects: list[SceneObject], x: float, z: float) -> float:
+    """Horizontal metres from world (x, z) to the nearest footprint of ``objects`` (0 inside)."""
+    best = np.inf
+    for obj in objects:
+        x0, x1, z0, z1 = obj.footprint_xz()
+        dx = max(x0 - x, 0.0, x - x1)
+        dz = max(z0 - z, 0.0, z - z1)
+        best = min(best, float(np.hypot(dx, dz)))
+    return best
