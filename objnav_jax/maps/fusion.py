@@ -1,0 +1,143 @@
+"""Semantic map fusion (paper III.A): depth + semantic labels + pose -> top-down channels.
+
+One environment per call; ``jax.vmap`` it, or use :func:`batched_fuse`, which holds the
+batching choice. Each step touches only a window of ``spec.window_shape`` cells around the view
+cone (``lax.dynamic_slice`` / ``dynamic_update_slice``), so its cost does not grow with the map,
+plus one full-plane clear of the "current location" channel.
+
+Per pixel (v, u) with valid z-depth z (finite, > 0, <= max_depth_m): the camera-frame point is
+(x, y, z) = (z (u - cx) / f, z (cy - v) / f, z), its height above the floor is
+``camera_height_m + y``, and it lands at ``pose + z * forward + x * right`` in the episode frame.
+A pixel at max_depth_m saw nothing: it only extends its column's free space. Other points:
+
+* obstacle (0): height within [obstacle_min_height_m, obstacle_max_height_m];
+* explored (1): every point's cell, plus the free space: the cells whose centre lies in the
+  field of view no farther (z) than their image column's free depth, the farthest valid depth
+  of the column cut at its nearest obstacle point (:func:`geometry.column_free_depth`). This
+  is exact for the cell centres (no sampling along rays), so frontiers are not speckled;
+* category k (4 + k - 1): points labelled k (1 <= k <= C - 4) higher than floor_band_m;
+* current location (2) / visited (3): the (2r+1)^2 square around the agent's cell.
+
+Channels only ever gain cells (max with the old map) except channel 2, cleared each step.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from objnav_jax.maps.geometry import column_free_depth, pixel_rays, pose_to_cell, view_cone, window_origin
+from objnav_jax.maps.spec import MapSpec
+from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState
+
+__all__ = ["Splat", "batched_fuse", "fuse", "fuse_window"]
+
+Splat = Literal["set", "add", "max"]
+
+
+def _point_targets(spec: MapSpec, depth, semantic, pose, origin, shape) -> jnp.ndarray:
+    """i32 [3 * H * W] flat indices into a [C, h, w] window for the obstacle, explored and category
+    channel of every pixel; ``C * h * w`` (out of range, dropped) where a pixel adds nothing."""
+    right, up = pixel_rays(spec)
+    hit = jnp.isfinite(depth) & (depth > 0.0) & (depth < spec.max_depth_m)
+    z = jnp.where(hit, depth, 0.0).astype(jnp.float32)
+    cos, sin = jnp.cos(pose[2]), jnp.sin(pose[2])
+    agent = pose_to_cell(spec, pose) - origin.astype(jnp.float32)
+    # cells per metre of z along each column's ground ray: (row, col) = agent + z * (dr[u], dc[u])
+    dr = -(sin - right * cos) / spec.resolution_m
+    dc = (cos + right * sin) / spec.resolution_m
+    r = jnp.floor(agent[0] + z * dr[None, :]).astype(jnp.int32)
+    c = jnp.floor(agent[1] + z * dc[None, :]).astype(jnp.int32)
+    rise = z * up[:, None]  # height above the camera
+    inside = hit & (r >= 0) & (r < shape[0]) & (c >= 0) & (c < shape[1])
+    plane = shape[0] * shape[1]
+    drop = spec.num_channels * plane
+    flat = r * shape[1] + c
+    obstacle = (
+        inside
+        & (rise >= spec.obstacle_min_height_m - spec.camera_height_m)
+        & (rise <= spec.obstacle_max_height_m - spec.camera_height_m)
+    )
+    label = semantic.astype(jnp.int32)
+    labelled = inside & (label >= 1) & (label <= spec.num_channels - CATEGORY_OFFSET)
+    labelled = labelled & (rise > spec.floor_band_m - spec.camera_height_m)
+    targets = jnp.stack(
+        [
+            jnp.where(obstacle, OBSTACLE * plane + flat, drop),
+            jnp.where(inside, EXPLORED * plane + flat, drop),
+            jnp.where(labelled, (CATEGORY_OFFSET + label - 1) * plane + flat, drop),
+        ]
+    )
+    # materialise the indices: fused into the scatter, XLA:CPU recomputes them ~3x slower
+    return lax.optimization_barrier(targets.reshape(-1))
+
+
+def _splat(targets: jnp.ndarray, size: int, splat: Splat) -> jnp.ndarray:
+    """u8 [size]: 1 at every target index (out-of-range targets dropped)."""
+    if splat == "set":
+        return jnp.zeros(size, jnp.uint8).at[targets].set(1, mode="drop")
+    if splat == "max":
+        return jnp.zeros(size, jnp.uint8).at[targets].max(jnp.uint8(1), mode="drop")
+    counts = jnp.zeros(size, jnp.int32).at[targets].add(1, mode="drop")
+    return (counts > 0).astype(jnp.uint8)
+
+
+def fuse_window(
+    spec: MapSpec,
+    state: MapState,
+    depth: jnp.ndarray,
+    semantic: jnp.ndarray,
+    pose: jnp.ndarray,
+    shape: tuple[int, int],
+    splat: Splat = "set",
+) -> MapState:
+    """:func:`fuse` with an explicit static window ``shape`` (the full map is ``(N, M)``) and
+    scatter flavour; both exist so the benchmark can compare them."""
+    depth = jnp.asarray(depth, jnp.float32)
+    pose = jnp.asarray(pose, jnp.float32)
+    origin = window_origin(spec, pose, shape)
+    channels = spec.num_channels
+    targets = _point_targets(spec, depth, semantic, pose, origin, shape)
+    new = _splat(targets, channels * shape[0] * shape[1], splat).reshape(channels, *shape)
+
+    free, _ = view_cone(spec, column_free_depth(spec, depth), pose, origin, shape)
+    agent = jnp.floor(pose_to_cell(spec, pose)).astype(jnp.int32) - origin
+    rows = jnp.arange(shape[0], dtype=jnp.int32)[:, None]
+    cols = jnp.arange(shape[1], dtype=jnp.int32)[None, :]
+    near = (jnp.abs(rows - agent[0]) <= spec.location_radius_cells) & (
+        jnp.abs(cols - agent[1]) <= spec.location_radius_cells
+    )
+    near = near.astype(jnp.uint8)
+    new = new.at[EXPLORED].max(free.astype(jnp.uint8))
+    new = new.at[CURRENT].set(near).at[VISITED].max(near)
+
+    start = (jnp.int32(0), origin[0], origin[1])
+    old = lax.dynamic_slice(state.grid, start, (channels, *shape))
+    merged = jnp.maximum(old, new).at[CURRENT].set(near)
+    grid = lax.dynamic_update_slice(state.grid.at[CURRENT].set(0), merged, start)
+    return state._replace(grid=grid)
+
+
+def fuse(spec: MapSpec, state: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray) -> MapState:
+    """Fuse one observation into one environment's map.
+
+    depth f32 [H, W] z-depth (m), semantic i32 [H, W] category ids (0 none), pose f32 [3]
+    (x, y, theta) in the episode frame -> the updated MapState (``grid`` only)."""
+    return fuse_window(spec, state, depth, semantic, pose, spec.window_shape)
+
+
+@partial(jax.jit, static_argnums=0, donate_argnums=1)
+def _fuse_vmapped(spec: MapSpec, states: MapState, depth, semantic, pose) -> MapState:
+    return jax.vmap(partial(fuse, spec))(states, depth, semantic, pose)
+
+
+def batched_fuse(
+    spec: MapSpec, states: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray
+) -> MapState:
+    """Fuse a batch: states with a leading [B] axis, depth f32 [B, H, W], semantic i32 [B, H, W],
+    pose f32 [B, 3]. Jitted and vmapped; ``states`` is donated (its buffers are reused)."""
+    return _fuse_vmapped(spec, states, depth, semantic, pose)

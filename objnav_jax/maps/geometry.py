@@ -1,0 +1,112 @@
+"""Map-cell geometry and the pinhole camera (docs/CONTRACTS.md "Map cells").
+
+Episode frame: x forward at the start, y left, theta CCW from +x (radians). Map cell of (x, y):
+``row = rows // 2 - y / res``, ``col = cols // 2 + x / res`` (floats; the index is the floor).
+Camera frame: z forward along the optical axis, x right, y up; pixel (v, u) has row v down and
+column u right, principal point at ((height - 1) / 2, (width - 1) / 2).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from objnav_jax.maps.spec import MapSpec
+
+__all__ = [
+    "cell_to_pose_xy",
+    "column_free_depth",
+    "intrinsics",
+    "pixel_rays",
+    "pose_to_cell",
+    "view_cone",
+    "window_origin",
+]
+
+
+def pose_to_cell(spec: MapSpec, pose: jnp.ndarray) -> jnp.ndarray:
+    """f32 [..., 3] (x, y, theta) in the episode frame -> f32 [..., 2] (row, col), float cells."""
+    pose = jnp.asarray(pose, jnp.float32)
+    row = spec.rows // 2 - pose[..., 1] / spec.resolution_m
+    col = spec.cols // 2 + pose[..., 0] / spec.resolution_m
+    return jnp.stack([row, col], axis=-1).astype(jnp.float32)
+
+
+def cell_to_pose_xy(spec: MapSpec, cell: jnp.ndarray) -> jnp.ndarray:
+    """f32 [..., 2] (row, col) float cells -> f32 [..., 2] (x, y) metres in the episode frame.
+
+    Inverse of :func:`pose_to_cell`; pass ``index + 0.5`` for the centre of an integer cell."""
+    cell = jnp.asarray(cell, jnp.float32)
+    x = (cell[..., 1] - spec.cols // 2) * spec.resolution_m
+    y = (spec.rows // 2 - cell[..., 0]) * spec.resolution_m
+    return jnp.stack([x, y], axis=-1).astype(jnp.float32)
+
+
+def intrinsics(spec: MapSpec) -> tuple[float, float, float]:
+    """(focal_px, cx, cy) of the pinhole camera, pixel-index coordinates (Python floats)."""
+    return spec.focal_px, (spec.width - 1) / 2.0, (spec.height - 1) / 2.0
+
+
+def pixel_rays(spec: MapSpec) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Per-pixel ray slopes: (right f32 [W], up f32 [H]) with x_cam = z * right[u], y_cam = z * up[v]."""
+    f, cx, cy = intrinsics(spec)
+    right = (jnp.arange(spec.width, dtype=jnp.float32) - cx) / f
+    up = (cy - jnp.arange(spec.height, dtype=jnp.float32)) / f
+    return right, up
+
+
+def window_origin(spec: MapSpec, pose: jnp.ndarray, shape: tuple[int, int]) -> jnp.ndarray:
+    """i32 [2] top-left (row, col) of the ``shape`` window centred on the view circle of ``pose``.
+
+    The view circle (``spec.view_radius_m``) holds every cell the camera can see this step; its
+    centre lies ``spec.view_center_m`` ahead of the agent. Clipped so the window stays in the map."""
+    pose = jnp.asarray(pose, jnp.float32)
+    ahead = spec.view_center_m / spec.resolution_m
+    center = pose_to_cell(spec, pose) + ahead * jnp.stack([-jnp.sin(pose[2]), jnp.cos(pose[2])])
+    top_left = jnp.floor(center).astype(jnp.int32) - jnp.array([shape[0] // 2, shape[1] // 2], jnp.int32)
+    limit = jnp.array([spec.rows - shape[0], spec.cols - shape[1]], jnp.int32)
+    return jnp.clip(top_left, 0, limit)
+
+
+def column_free_depth(spec: MapSpec, depth: jnp.ndarray) -> jnp.ndarray:
+    """f32 [W]: z-depth up to which each image column's ground ray is free (0: nothing seen).
+
+    The farthest valid depth of the column (max_depth_m for pixels that saw nothing), cut at the
+    nearest point in the obstacle height band. Invalid depth (0, NaN, inf, > max) is ignored."""
+    _, up = pixel_rays(spec)
+    valid = jnp.isfinite(depth) & (depth > 0.0) & (depth <= spec.max_depth_m)
+    z = jnp.where(valid, depth, 0.0).astype(jnp.float32)
+    height = spec.camera_height_m + z * up[:, None]
+    obstacle = (
+        valid
+        & (z < spec.max_depth_m)
+        & (height >= spec.obstacle_min_height_m)
+        & (height <= spec.obstacle_max_height_m)
+    )
+    nearest_obstacle = jnp.min(jnp.where(obstacle, z, jnp.inf), axis=0)
+    return jnp.minimum(jnp.max(z, axis=0), nearest_obstacle)
+
+
+def view_cone(
+    spec: MapSpec, free_depth: jnp.ndarray, pose: jnp.ndarray, origin: jnp.ndarray, shape: tuple[int, int]
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Cells of a window whose centre the camera saw, and their angle off the optical axis.
+
+    free_depth f32 [W] (:func:`column_free_depth`), pose f32 [3], origin i32 [2] (window top-left)
+    -> (seen bool [h, w], angle f32 [h, w] radians). A cell is seen when its centre lies in the
+    horizontal field of view, in front of the camera, no farther (z) than its column's free depth.
+    """
+    pose = jnp.asarray(pose, jnp.float32)
+    f, cx, _ = intrinsics(spec)
+    rows = origin[0] + jnp.arange(shape[0], dtype=jnp.float32)[:, None] + 0.5
+    cols = origin[1] + jnp.arange(shape[1], dtype=jnp.float32)[None, :] + 0.5
+    dx = (cols - spec.cols // 2) * spec.resolution_m - pose[0]
+    dy = (spec.rows // 2 - rows) * spec.resolution_m - pose[1]
+    cos, sin = jnp.cos(pose[2]), jnp.sin(pose[2])
+    z = dx * cos + dy * sin  # forward
+    x = dx * sin - dy * cos  # right
+    safe_z = jnp.where(z > 0.0, z, 1.0)
+    u = cx + f * x / safe_z
+    in_fov = (z > 0.0) & (u >= -0.5) & (u <= spec.width - 0.5)
+    column = jnp.clip(jnp.round(u), 0, spec.width - 1).astype(jnp.int32)
+    seen = in_fov & (z <= free_depth[column])
+    return seen, jnp.arctan2(x, safe_z)
