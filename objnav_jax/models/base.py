@@ -70,7 +70,8 @@ class ModelClient(Protocol):
         ...
 
     def stats(self) -> dict:
-        """Counters per call kind (calls, requests, batch sizes, queue wait, model time)."""
+        """``queue`` (requests waiting now) and, per call kind, calls, requests, batch sizes,
+        queue wait, model time, timeouts and errors (JSON-ready, for summary.json)."""
         ...
 
     def close(self) -> None:

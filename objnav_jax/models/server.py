@@ -176,8 +176,10 @@ class ModelServer:
         return self._call("select_frontier", requests, on_timeout=None)
 
     def stats(self) -> dict:
+        """``{"queue": requests waiting now, kind: counters}`` for each kind of ``KINDS``."""
         with self._cond:
-            return {k: s.as_dict() for k, s in self._stats.items()}
+            waiting = sum(len(q) for q in self._pending.values())
+            return {"queue": waiting} | {k: s.as_dict() for k, s in self._stats.items()}
 
     def close(self) -> None:
         with self._cond:

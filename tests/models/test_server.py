@@ -1,0 +1,149 @@
+"""The batching ModelServer (in-process) and the Ray model actor around it."""
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from objnav_jax.categories import CATEGORY_TO_ID
+from objnav_jax.config import load_config
+from objnav_jax.errors import UserError
+from objnav_jax.models import (
+    FrameSet,
+    GroundTruthCaptioner,
+    ModelServer,
+    VlmRequest,
+    describe_labels,
+    format_points,
+    load_prompts,
+    load_target_descriptions,
+)
+
+PROMPTS = load_prompts("configs/prompts.yaml")
+TARGETS = load_target_descriptions("configs/target_descriptions.yaml")
+
+
+def _server(embedder=None, vlm=None, tmp_path="unused", **kw):
+    return ModelServer(
+        embedder=lambda: embedder,
+        captioner=GroundTruthCaptioner(),
+        vlm=vlm,
+        offline_targets=TARGETS,
+        cache_dir=str(tmp_path),
+        **kw,
+    )
+
+
+def _frame_set(category, seed=0):
+    rng = np.random.default_rng(seed)
+    sem = np.zeros((5, 12, 16), np.int32)
+    sem[:, : rng.integers(2, 10)] = CATEGORY_TO_ID[category]
+    return FrameSet(rng.integers(0, 256, (5, 12, 16, 3), dtype=np.uint8), sem)
+
+
+def test_offline_calls_give_the_component_results(embedder):
+    sets = [_frame_set("bed", 0), _frame_set("toilet", 1), _frame_set("sofa", 2)]
+    with _server(embedder, max_wait_ms=1) as models:
+        caps = models.caption(sets, PROMPTS.caption)
+        assert caps == [describe_labels(s.semantic) for s in sets]
+        assert models.describe_target(["sofa", "bed"], PROMPTS.describe_target) == [TARGETS["sofa"], TARGETS["bed"]]
+        np.testing.assert_allclose(models.embed(caps), embedder.embed(caps), atol=1e-6)
+        with pytest.raises(UserError, match="needs a VLM"):
+            models.select_frontier([np.zeros((4, 4, 3), np.uint8)], [np.zeros((4, 4, 3), np.uint8)],
+                                   [[(1, 1)]], [""], PROMPTS.select_frontier)
+        with pytest.raises(UserError, match="unknown categories"):
+            models.describe_target(["unicorn"], PROMPTS.describe_target)
+        with pytest.raises(UserError, match="placeholder"):
+            models.caption(sets, "describe {scene}")
+        stats = models.stats()
+    json.dumps(stats)
+    assert stats["queue"] == 0
+    assert stats["caption"]["calls"] == 1 and stats["caption"]["requests"] == 3
+    assert stats["embed"]["requests"] == 3 and stats["describe_target"]["calls"] == 2
+    with pytest.raises(RuntimeError, match="closed"):
+        models.caption(sets, PROMPTS.caption)
+
+
+def test_batches_respect_max_size_and_max_wait():
+    sets = [_frame_set("chair", i) for i in range(10)]
+    with _server(max_batch_size=4, max_wait_ms=150) as models:
+        assert len(models.caption(sets, PROMPTS.caption)) == 10
+        models.caption(sets[:1], PROMPTS.caption)  # alone: waits max_wait_ms for company
+        st = models.stats()["caption"]
+    assert st["batch_size_hist"] == {"1": 1, "2": 1, "4": 2}
+    assert st["batches"] == 4 and st["mean_batch_size"] == pytest.approx(11 / 4)
+    assert st["queue_wait_ms"]["max"] >= 140.0
+
+
+def test_backend_errors_reach_the_caller():
+    with _server(max_wait_ms=1) as models:
+        with pytest.raises(ValueError, match="semantic"):
+            models.caption([FrameSet(np.zeros((1, 4, 4, 3), np.uint8))], PROMPTS.caption)
+        assert models.stats()["caption"]["errors"] == 1
+        assert models.caption([_frame_set("bed")], PROMPTS.caption)[0].startswith("A robot")  # still serving
+
+
+def _select_args(i, map_images):
+    sem, val, points = map_images
+    sem = np.roll(sem, 7 * i, axis=1)  # a different map per caller
+    return sem, val, points[: 1 + i % 3], f"caller {i}"
+
+
+def _expected(vlm, args, target):
+    sem, val, points, info = args
+    text = PROMPTS.select_frontier.format(points=format_points(points), semantic_info=info, target=target)
+    return vlm.generate([VlmRequest(text, (sem, val))])[0]
+
+
+def test_concurrent_callers_share_batches_and_get_their_own_replies(tiny_vlm, map_images):
+    n = 8
+    args = [_select_args(i, map_images) for i in range(n)]
+    replies = [None] * n
+    with _server(vlm=tiny_vlm, max_batch_size=4, max_wait_ms=300) as models:
+        def call(i):
+            sem, val, points, info = args[i]
+            replies[i] = models.select_frontier([sem], [val], [points], [info], PROMPTS.select_frontier, ["bed"])[0]
+
+        threads = [threading.Thread(target=call, args=(i,)) for i in range(n)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        st = models.stats()["select_frontier"]
+    assert st["calls"] == n and st["requests"] == n
+    assert st["batches"] < n and max(int(k) for k in st["batch_size_hist"]) <= 4
+    assert replies == [_expected(tiny_vlm, a, "bed") for a in args]
+
+
+@pytest.mark.ray
+def test_ray_model_actor_serves_the_same_calls(tiny_vlm, tiny_vlm_dir, map_images, tmp_path):
+    ray = pytest.importorskip("ray")
+    from workers.model_actor import RayModelClient, create_model_actor
+
+    cfg = load_config(None, ["vlm.backend=transformers", f"vlm.model={tiny_vlm_dir}", "vlm.max_new_tokens=12",
+                             "vlm.max_batch_size=4", "vlm.max_wait_ms=300", f"vlm.cache_dir={tmp_path}",
+                             "ray.model_actor_cpus=1"])
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        client = RayModelClient(create_model_actor(cfg))
+        args = [_select_args(i, map_images) for i in range(4)]
+        replies = [None] * 4
+
+        def call(i):
+            sem, val, points, info = args[i]
+            replies[i] = client.select_frontier([sem], [val], [points], [info], PROMPTS.select_frontier, ["sofa"])[0]
+
+        threads = [threading.Thread(target=call, args=(i,)) for i in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert replies == [_expected(tiny_vlm, a, "sofa") for a in args]
+        st = client.stats()["select_frontier"]
+        assert st["requests"] == 4 and st["batches"] < 4
+        with pytest.raises(UserError, match="unknown categories"):
+            client.describe_target(["unicorn"], PROMPTS.describe_target)
+        client.close()
+    finally:
+        ray.shutdown()
