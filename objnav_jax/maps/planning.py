@@ -1,0 +1,357 @@
+"""Waypoint navigation (paper III.D): traversible map, geodesic distance (Fast Marching's
+Eikonal solution), the SemExp-style action function and collision marking.
+
+All functions are written for one environment; ``jax.vmap`` them at the call site. Static
+parameters are Python ints / floats or the frozen :class:`PlannerParams`.
+
+Cells: ``[N, M]`` grids, row 0 at the top; the agent pose is ``(x, y, theta)`` in the episode
+frame (metres, radians CCW from +x) and maps to the float cell
+``(N // 2 - y / res, M // 2 + x / res)``; heading theta points along ``(d_row, d_col) =
+(-sin theta, cos theta)`` (docs/CONTRACTS.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from objnav_jax.errors import UserError
+
+__all__ = [
+    "DEFAULT_MAX_ROUNDS",
+    "PlannerParams",
+    "dilate",
+    "disk_offsets",
+    "geodesic_distance",
+    "mark_collision",
+    "next_action",
+    "traversible",
+    "traversible_from_masks",
+]
+
+# Actions (habitat-lab's order, as objnav_jax.sim.types; maps imports only jax and numpy).
+_STOP, _MOVE_FORWARD, _TURN_LEFT, _TURN_RIGHT = 0, 1, 2, 3
+
+# Stand-in for +inf inside the sweeps: keeps the quadratic update free of inf - inf.
+_BIG = np.float32(1e10)
+
+# Cap on sweep rounds (4 directional sweeps each). Apartments converge in under ~10 rounds,
+# 600 x 600 mazes in about 100; a field still changing after the cap is an upper bound.
+DEFAULT_MAX_ROUNDS = 1000
+
+
+# ----------------------------------------------------------------------------- traversible
+
+
+@lru_cache(maxsize=None)
+def disk_offsets(radius_cells: int) -> tuple[tuple[int, int], ...]:
+    """(d_row, d_col) with d_row^2 + d_col^2 <= r^2: skimage.morphology.disk(r), SemExp's kernel."""
+    r = int(radius_cells)
+    return tuple((dr, dc) for dr in range(-r, r + 1) for dc in range(-r, r + 1) if dr * dr + dc * dc <= r * r)
+
+
+def _shift(x: jnp.ndarray, dr: int, dc: int, fill) -> jnp.ndarray:
+    """out[i, j] = x[i - dr, j - dc], ``fill`` where that falls outside."""
+    n, m = x.shape
+    pad = jnp.pad(x, ((abs(dr), abs(dr)), (abs(dc), abs(dc))), constant_values=fill)
+    return jax.lax.slice(pad, (abs(dr) - dr, abs(dc) - dc), (abs(dr) - dr + n, abs(dc) - dc + m))
+
+
+def dilate(mask: jnp.ndarray, radius_cells: int) -> jnp.ndarray:
+    """bool [N, M] -> bool [N, M]: binary dilation by the disk of ``radius_cells`` (static int).
+
+    Equals ``cv2.dilate(mask, disk(r))`` with a zero border. Runs as r horizontal dilations
+    reused by the 2r + 1 rows of the disk (4r + 1 shifted ORs instead of (2r + 1)^2)."""
+    r = int(radius_cells)
+    if r < 0:
+        raise UserError(f"dilate: radius_cells must be >= 0, got {radius_cells}")
+    mask = jnp.asarray(mask, jnp.bool_)
+    if r == 0:
+        return mask
+    rows = [mask]  # rows[w]: dilation by the horizontal segment of half-width w
+    for _ in range(r):
+        h = rows[-1]
+        rows.append(h | _shift(h, 0, 1, False) | _shift(h, 0, -1, False))
+    out = jnp.zeros_like(mask)
+    for dr in range(-r, r + 1):
+        half = math.isqrt(r * r - dr * dr)
+        out = out | _shift(rows[half], dr, 0, False)
+    return out
+
+
+def traversible_from_masks(
+    obstacle: jnp.ndarray,
+    explored: jnp.ndarray,
+    agent: jnp.ndarray,
+    dilation_cells: int,
+    unexplored_traversible: bool = True,
+) -> jnp.ndarray:
+    """bool [N, M] cells the planner may cross.
+
+    obstacle, explored, agent  bool [N, M]; ``agent`` marks the agent's own cells
+    dilation_cells             static int, obstacles grow by this disk (the agent radius)
+    unexplored_traversible     static bool; True plans through unexplored space as SemExp does
+
+    Free = not a dilated obstacle (and explored unless ``unexplored_traversible``); the agent's
+    cells are always traversible."""
+    free = ~dilate(jnp.asarray(obstacle, jnp.bool_), dilation_cells)
+    if not unexplored_traversible:
+        free = free & jnp.asarray(explored, jnp.bool_)
+    return free | jnp.asarray(agent, jnp.bool_)
+
+
+def traversible(spec, state, dilation_cells: int, unexplored_traversible: bool = True) -> jnp.ndarray:
+    """bool [N, M] of a ``MapState`` (grid channels 0 obstacle, 1 explored, 2 current location).
+
+    ``spec`` (the MapSpec) is accepted for the contract's signature; the sizes come from
+    ``state.grid``. See :func:`traversible_from_masks`."""
+    del spec
+    grid = state.grid
+    return traversible_from_masks(grid[0] > 0, grid[1] > 0, grid[2] > 0, dilation_cells, unexplored_traversible)
+
+
+# ----------------------------------------------------------------------------- geodesic distance
+
+
+@lru_cache(maxsize=None)
+def _skew_tables(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Index tables of the anti-diagonal layouts of an n x m grid (numpy, built once per shape).
+
+    Layout A holds cell (i, d - i) at [d, i], d = 0 .. n + m - 2; layout B holds cell
+    (i, m - 1 - (d - i)) (the column-flipped grid). Returns the flat grid index of every A slot
+    (clipped), its validity, and for each slot of one layout the flat slot of the same cell in
+    the other (the same table both ways)."""
+    d = np.arange(n + m - 1)[:, None]
+    i = np.arange(n)[None, :]
+    j = d - i
+    valid = (j >= 0) & (j < m)
+    jc = np.clip(j, 0, m - 1)
+    grid_a = (i * m + jc).astype(np.int32)
+    # B slot (d, i) holds column m - 1 - j; in A that cell sits on diagonal i + m - 1 - j.
+    flip = ((i + m - 1 - jc) * n + i).astype(np.int32)  # d -> 2i + m - 1 - d is its own inverse
+    return grid_a, valid, flip
+
+
+def _eikonal(ax: jnp.ndarray, ay: jnp.ndarray) -> jnp.ndarray:
+    """First-order upwind Eikonal update (unit speed, dx = 1) from the smaller neighbour per axis."""
+    a = jnp.minimum(ax, ay)
+    b = jnp.minimum(jnp.maximum(ax, ay), a + 1.0)
+    return 0.5 * (a + b + jnp.sqrt(2.0 - (a - b) ** 2))
+
+
+def _sweep(values: jnp.ndarray, active: jnp.ndarray, reverse: bool, unroll: int) -> jnp.ndarray:
+    """One Gauss-Seidel sweep over the anti-diagonals of a layout [D, n] (forward or reverse).
+
+    Slot [d, i] has its column neighbours at [d -+ 1, i] and its row neighbours at
+    [d - 1, i - 1] and [d + 1, i + 1]; cells of one diagonal are independent, so the sweep is a
+    scan over d carrying the freshly updated previous diagonal."""
+    big_row = jnp.full(values.shape[1:], _BIG, jnp.float32)
+    big_col = jnp.full((1,), _BIG, jnp.float32)
+    if reverse:
+        other = jnp.concatenate([big_row[None], values[:-1]], axis=0)  # old diagonal d - 1
+    else:
+        other = jnp.concatenate([values[1:], big_row[None]], axis=0)  # old diagonal d + 1
+
+    def body(done, xs):
+        cur, old, act = xs
+        if reverse:  # done = new d + 1: row neighbours done[i + 1] and old[i - 1]
+            ay = jnp.minimum(jnp.concatenate([done[1:], big_col]), jnp.concatenate([big_col, old[:-1]]))
+        else:  # done = new d - 1: row neighbours done[i - 1] and old[i + 1]
+            ay = jnp.minimum(jnp.concatenate([big_col, done[:-1]]), jnp.concatenate([old[1:], big_col]))
+        new = jnp.where(act, jnp.minimum(cur, _eikonal(jnp.minimum(done, old), ay)), cur)
+        return new, new
+
+    _, out = jax.lax.scan(body, big_row, (values, other, active), reverse=reverse, unroll=unroll)
+    return out
+
+
+def _settled(values: jnp.ndarray, active: jnp.ndarray) -> jnp.ndarray:
+    """bool []: no active slot of a layout [D, n] would drop under one Jacobi update (fixed point)."""
+    big_row = jnp.full((1, values.shape[1]), _BIG, jnp.float32)
+    big_col = jnp.full((values.shape[0] + 2, 1), _BIG, jnp.float32)
+    pad = jnp.concatenate([big_row, values, big_row], axis=0)
+    pad = jnp.concatenate([big_col, pad, big_col], axis=1)  # [D + 2, n + 2]
+    ax = jnp.minimum(pad[:-2, 1:-1], pad[2:, 1:-1])
+    ay = jnp.minimum(pad[:-2, :-2], pad[2:, 2:])
+    return ~jnp.any(active & (_eikonal(ax, ay) < values))
+
+
+def geodesic_distance(
+    traversible: jnp.ndarray,
+    goal: jnp.ndarray,
+    max_rounds: int = DEFAULT_MAX_ROUNDS,
+    unroll: int = 1,
+) -> jnp.ndarray:
+    """f32 [N, M]: distance in cells to the nearest goal cell through 4-connected traversible cells.
+
+    traversible  bool [N, M]
+    goal         bool [N, M]; goal cells are 0 even where not traversible
+    max_rounds   static int cap on sweep rounds (see DEFAULT_MAX_ROUNDS)
+    unroll       static int, scan unrolling of the diagonal loop (speed only)
+
+    The first-order Eikonal solution that scikit-fmm's ``distance(order=1)`` computes on
+    SemExp's masked level set (non-traversible cells masked, goal cells 0): non-traversible,
+    non-goal cells and cells not connected to a goal are +inf.
+
+    Fast sweeping: each loop step is a half round, two Gauss-Seidel sweeps (forward and back)
+    over the anti-diagonals of one layout, then the grid's columns flip (the other two sweep
+    orders come next). The update only lowers values; the loop (``lax.while_loop``) ends at the
+    fixed point: when one Jacobi update of the whole grid would lower nothing, or when two half
+    rounds in a row changed nothing, or after ``max_rounds`` rounds."""
+    trav = jnp.asarray(traversible, jnp.bool_)
+    goal = jnp.asarray(goal, jnp.bool_)
+    if trav.ndim != 2 or trav.shape != goal.shape:
+        raise UserError(f"geodesic_distance: need two [N, M] grids, got {trav.shape} and {goal.shape}")
+    n, m = trav.shape
+    grid_a, valid, flip = _skew_tables(n, m)
+    valid = jnp.asarray(valid)
+    active = jnp.where(valid, (trav & ~goal).reshape(-1)[grid_a], False)
+    init = jnp.where(valid & goal.reshape(-1)[grid_a], jnp.float32(0.0), _BIG).astype(jnp.float32)
+
+    def half_round(state):
+        values, act, other_act, steps, _, changed = state
+        v = _sweep(values, act, False, unroll)
+        v = _sweep(v, act, True, unroll)
+        now = jnp.any(v < values)
+        settled = _settled(v, act) | ~(now | changed)
+        return v.reshape(-1)[flip].reshape(v.shape), other_act, act, steps + 1, settled, now
+
+    def not_done(state):
+        _, _, _, steps, settled, _ = state
+        return ~settled & (steps < 2 * max_rounds)
+
+    active_b = active.reshape(-1)[flip].reshape(active.shape)
+    state = (init, active, active_b, jnp.int32(0), jnp.bool_(False), jnp.bool_(True))
+    values, _, _, steps, _, _ = jax.lax.while_loop(not_done, half_round, state)
+    # After an odd number of half rounds the values are in the flipped layout.
+    values = jnp.where(steps % 2 == 1, values.reshape(-1)[flip].reshape(values.shape), values)
+    rows = np.arange(n)[:, None]
+    cols = np.arange(m)[None, :]
+    dist = values.reshape(-1)[((rows + cols) * n + rows).astype(np.int32)]  # cell (i, j) at A slot (i + j, i)
+    return jnp.where(dist >= 0.5 * _BIG, jnp.float32(jnp.inf), dist).astype(jnp.float32)
+
+
+# ----------------------------------------------------------------------------- actions
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Static parameters of :func:`next_action` and :func:`mark_collision` (hashable).
+
+    resolution_m        metres per cell
+    step_cells          radius of the short-term-goal disk (the forward step in cells)
+    turn_angle_deg      the agent's turn; it turns when the short-term goal is off by > half
+    stop_radius_cells   STOP when the agent's cell is within this geodesic distance of the goal
+    max_drop_ratio      a disk cell whose distance is lower than the agent's by more than this
+                        times their euclidean distance lies behind a wall and is skipped (SemExp 1.5)
+    collision_ahead_cells, collision_length_cells, collision_width_cells
+                        the patch that a blocked forward marks: ``length`` cells deep starting
+                        ``ahead`` cells in front of the agent, ``width`` cells wide
+    """
+
+    resolution_m: float = 0.05
+    step_cells: int = 5
+    turn_angle_deg: float = 30.0
+    stop_radius_cells: float = 2.0
+    max_drop_ratio: float = 1.5
+    collision_ahead_cells: int = 3
+    collision_length_cells: int = 2
+    collision_width_cells: int = 3
+
+    def __post_init__(self) -> None:
+        if self.resolution_m <= 0.0 or self.step_cells < 1 or self.turn_angle_deg <= 0.0:
+            raise UserError("PlannerParams: need resolution_m > 0, step_cells >= 1 and turn_angle_deg > 0")
+        if self.collision_length_cells < 1 or self.collision_width_cells < 1 or self.collision_ahead_cells < 0:
+            raise UserError("PlannerParams: the collision patch needs length, width >= 1 and ahead >= 0")
+
+    @classmethod
+    def from_config(cls, cfg, stop_distance_m: float | None = None) -> PlannerParams:
+        """Params of an objnav_jax.config.Config (sim step, turn, map resolution, agent radius);
+        ``stop_distance_m`` defaults to ``cfg.agent.stop_distance_m``."""
+        res = cfg.map.resolution_m
+        stop = cfg.agent.stop_distance_m if stop_distance_m is None else stop_distance_m
+        radius = max(1, round(cfg.sim.agent_radius_m / res))
+        return cls(
+            resolution_m=res,
+            step_cells=max(1, round(cfg.sim.forward_step_m / res)),
+            turn_angle_deg=cfg.sim.turn_angle_deg,
+            stop_radius_cells=stop / res,
+            collision_ahead_cells=radius,
+            collision_width_cells=2 * radius - 1,
+        )
+
+
+def _pose_cell(pose: jnp.ndarray, shape: tuple[int, int], resolution_m: float) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """pose f32 [3] -> (row, col) float cells of the contract's map frame."""
+    n, m = shape
+    return n // 2 - pose[1] / resolution_m, m // 2 + pose[0] / resolution_m
+
+
+def next_action(dist: jnp.ndarray, pose: jnp.ndarray, params: PlannerParams) -> jnp.ndarray:
+    """i32 []: STOP, MOVE_FORWARD, TURN_LEFT or TURN_RIGHT towards the goal of ``dist``.
+
+    dist    f32 [N, M] geodesic distance to the goal in cells (inf unreachable)
+    pose    f32 [3] (x, y, theta), episode frame, metres and radians
+    params  static PlannerParams
+
+    SemExp's short-term goal: among the cells of the disk of ``step_cells`` around the agent's
+    cell with a finite distance, not behind a wall (see ``max_drop_ratio``), the one of lowest
+    distance (first in raster order on ties). STOP when the agent's own distance is at most
+    ``stop_radius_cells``; otherwise turn towards the short-term goal's centre when it is more
+    than half a turn off the heading (left for a counter-clockwise angle), else move forward.
+    With no disk cell lower than the agent's own (no way on), turn left to look around."""
+    dist = jnp.asarray(dist, jnp.float32)
+    pose = jnp.asarray(pose, jnp.float32)
+    n, m = dist.shape
+    row, col = _pose_cell(pose, (n, m), params.resolution_m)
+    ri = jnp.clip(jnp.floor(row).astype(jnp.int32), 0, n - 1)
+    ci = jnp.clip(jnp.floor(col).astype(jnp.int32), 0, m - 1)
+    offs = np.asarray(disk_offsets(params.step_cells), np.int32)  # [P, 2]
+    rr, cc = ri + offs[:, 0], ci + offs[:, 1]
+    inside = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < m)
+    d = jnp.where(inside, dist[jnp.clip(rr, 0, n - 1), jnp.clip(cc, 0, m - 1)], jnp.inf)
+    here = dist[ri, ci]
+    euclid = jnp.asarray(np.hypot(offs[:, 0], offs[:, 1]), jnp.float32)
+    behind_wall = (d - here) < -params.max_drop_ratio * euclid
+    cand = jnp.where(jnp.isfinite(d) & ~behind_wall, d, jnp.inf)
+    best = jnp.argmin(cand)
+    progress = cand[best] < here
+    d_row = (rr[best] + 0.5) - row
+    d_col = (cc[best] + 0.5) - col
+    bearing = jnp.arctan2(-d_row, d_col)  # CCW from +x, as theta
+    rel = jnp.mod(bearing - pose[2] + jnp.pi, 2.0 * jnp.pi) - jnp.pi
+    half_turn = math.radians(params.turn_angle_deg) / 2.0
+    steer = jnp.where(
+        rel > half_turn, _TURN_LEFT, jnp.where(rel < -half_turn, _TURN_RIGHT, _MOVE_FORWARD)
+    )
+    action = jnp.where(progress, steer, _TURN_LEFT)
+    return jnp.where(here <= params.stop_radius_cells, _STOP, action).astype(jnp.int32)
+
+
+def mark_collision(blocked: jnp.ndarray, pose: jnp.ndarray, params: PlannerParams) -> jnp.ndarray:
+    """bool [N, M]: ``blocked`` with the patch in front of the agent set (a blocked forward).
+
+    blocked  bool [N, M] collision map (OR it into the obstacles before planning)
+    pose     f32 [3] (x, y, theta), episode frame
+
+    The patch: cells at ``ahead + k`` cells along the heading (k < length) and ``w - width // 2``
+    cells to the side (w < width), as SemExp marks collisions; cells outside the map are dropped."""
+    blocked = jnp.asarray(blocked, jnp.bool_)
+    pose = jnp.asarray(pose, jnp.float32)
+    n, m = blocked.shape
+    row, col = _pose_cell(pose, (n, m), params.resolution_m)
+    fwd = np.arange(params.collision_length_cells, dtype=np.float32) + params.collision_ahead_cells
+    side = np.arange(params.collision_width_cells, dtype=np.float32) - params.collision_width_cells // 2
+    f, s = (a.reshape(-1) for a in np.meshgrid(fwd, side, indexing="ij"))
+    sin, cos = jnp.sin(pose[2]), jnp.cos(pose[2])
+    # forward (d_row, d_col) = (-sin, cos); left = (-cos, -sin)
+    rr = jnp.floor(row - f * sin - s * cos).astype(jnp.int32)
+    cc = jnp.floor(col + f * cos - s * sin).astype(jnp.int32)
+    inside = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < m)
+    rr = jnp.where(inside, rr, n)  # out of bounds: dropped by the scatter
+    return blocked.at[rr, cc].set(True, mode="drop")
