@@ -61,7 +61,7 @@ class ModelClient(Protocol):
         prompt: str,
         targets: Sequence[str] | None = None,
     ) -> list[str | None]:
-        """Raw VLM replies choosing a frontier; None where no reply came within the timeout.
+        """Raw VLM replies choosing a frontier; None where no reply came (timeout, failed request).
 
         ``semantic_images``/``value_images`` uint8 [H, W, 3]; ``points[i]`` the candidate frontier
         points of image ``i`` as (x, y) pixels; ``prompt`` a template with ``{points}``,

@@ -15,9 +15,10 @@ from typing import NamedTuple, Sequence
 
 __all__ = ["FALLBACK_REASONS", "ParseResult", "parse_selected_point"]
 
-# Why a reply gave no candidate: no reply in time, nothing written, no coordinate pair in it,
-# the pair is farther than the tolerance from every candidate, or there were no candidates.
-FALLBACK_REASONS = ("timeout", "empty", "no_point", "off_candidates", "no_candidates")
+# Why a reply gave no candidate: no reply (the call timed out or the request failed: None),
+# nothing written, no coordinate pair in it, the pair is farther than the tolerance from every
+# candidate, or there were no candidates.
+FALLBACK_REASONS = ("no_reply", "empty", "no_point", "off_candidates", "no_candidates")
 
 _LABEL = re.compile(r"selected[\s_-]*point", re.IGNORECASE)
 _NUM = r"([-+]?\d+(?:\.\d+)?)"
@@ -50,7 +51,7 @@ def parse_selected_point(
 ) -> ParseResult:
     """Which of ``candidates`` ((x, y) pixels) the reply names; pure and deterministic."""
     if reply is None:
-        return ParseResult(None, "timeout")
+        return ParseResult(None, "no_reply")
     text = unicodedata.normalize("NFKC", reply).strip()
     if not text:
         return ParseResult(None, "empty")

@@ -51,7 +51,7 @@ class _KindStats:
     """Counters of one call kind; ``as_dict`` is what summary.json shows."""
 
     def __init__(self, keep: int = 10000):
-        self.calls = self.requests = self.batches = self.timeouts = self.errors = 0
+        self.calls = self.requests = self.batches = self.timeouts = self.errors = self.no_replies = 0
         self.model_time_s = 0.0
         self.batch_sizes: collections.Counter[int] = collections.Counter()
         self.waits_ms: collections.deque[float] = collections.deque(maxlen=keep)  # recent
@@ -73,8 +73,9 @@ class _KindStats:
                 "max": self.wait_max_ms,
             },
             "model_time_s": self.model_time_s,
-            "timeouts": self.timeouts,
-            "errors": self.errors,
+            "timeouts": self.timeouts,  # requests whose caller stopped waiting (timeout_s)
+            "no_replies": self.no_replies,  # requests the backend answered with None (failed)
+            "errors": self.errors,  # batches that raised
         }
 
 
@@ -274,6 +275,7 @@ class ModelServer:
                 st.batch_sizes[len(batch)] += 1
                 st.model_time_s += elapsed
                 st.errors += error is not None
+                st.no_replies += 0 if error is not None else sum(r is None for r in results)
                 for r in batch:
                     wait_ms = (start - r.enqueued) * 1000.0
                     st.waits_ms.append(wait_ms)

@@ -30,7 +30,7 @@ CASES = [
     ("oor>-5353535353 refrigerator refrigeratorardrobe", None, "no_point"),  # tiny-model nonsense
     ("", None, "empty"),
     ("   \n\t ", None, "empty"),
-    (None, None, "timeout"),
+    (None, None, "no_reply"),
 ]
 
 

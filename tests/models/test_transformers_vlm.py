@@ -96,7 +96,7 @@ def test_timeout_gives_none_and_counts(tiny_vlm, tiny_vlm_dir, tmp_path, map_ima
         models._timeout_s = 1e-4  # below the config's range: the model cannot answer in time
         replies = models.select_frontier([sem], [val], [points], [""], PROMPTS.select_frontier)
         assert replies == [None]
-        assert parse_selected_point(replies[0], points, 8.0).reason == "timeout"
+        assert parse_selected_point(replies[0], points, 8.0).reason == "no_reply"
         assert models.stats()["select_frontier"]["timeouts"] == 1
 
 
