@@ -17,7 +17,7 @@ sim:
   max_steps: 500
   num_envs: 4           # one habitat_sim.Simulator per slot
   scenes_dir: data/scene_datasets          # episode scene_id is resolved against this
-  scene_dataset_config: data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json
+  scene_dataset_config: data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json  # as the v2 episodes name it
   gpu_device_id: 0
 dataset:
   path: data/datasets/objectnav/hm3d/v2/val/val.json.gz   # split file; episodes in content/
