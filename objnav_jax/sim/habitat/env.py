@@ -112,7 +112,7 @@ class HabitatEnv:
 
     def _load_scene(self, slot: _Slot, scene_id: str) -> None:
         path = resolve_scene_path(scene_id, self._settings.scenes_dir)
-        if self._settings.scene_dataset_config_file == "default" and not os.path.isfile(path):
+        if os.path.splitext(path)[1] and not os.path.isfile(path):  # a file, not a dataset handle
             raise EpisodeError(f"{path}: scene file not found (episode scene_id {scene_id!r}, sim.scenes_dir)")
         conf = self._configuration(path)
         try:
