@@ -5,7 +5,8 @@
   ``objnav_jax.maps.fusion`` (see its module docstring), float64 geometry.
 * :class:`TorchSemExpFusion`: a batched torch module in the style of SemExp's
   ``Semantic_Mapping`` (model.py, envs/utils/depth_utils.py): point cloud -> egocentric voxel
-  grid with a scatter-add splat -> height sums -> rotate and translate the egocentric view onto
+  grid (SemExp's: forward range x twice the lateral range x height bins) with a scatter-add
+splat -> height sums -> rotate and translate the egocentric view onto
   the full map with ``affine_grid`` / ``grid_sample`` -> max with the map.
 """
 
@@ -112,7 +113,8 @@ class TorchSemExpFusion:
 
     Per batch: the point cloud of every pixel in the agent's egocentric frame; a nearest-voxel
     splat (``index_add_``; SemExp splats trilinearly, which is costlier) into a
-    [B, 2 + K, V, V, Z] grid of V = 2 * range cells and Z height bins; obstacle = the sum over the
+    [B, 2 + K, F, L, Z] grid (F forward cells to max_depth_m, L lateral cells across the field of
+    view, Z height bins up to twice the camera height); obstacle = the sum over the
     obstacle band's bins, explored = the sum over all bins, categories likewise; the egocentric
     view pasted into a full-size canvas, rotated and translated onto the map with two
     ``grid_sample`` calls; then the channel-wise max with the previous map. SemExp adds no
@@ -126,7 +128,9 @@ class TorchSemExpFusion:
         self.torch = torch
         self.spec = spec
         self.device = device
-        self.vision = 2 * int(math.ceil(spec.max_depth_m / math.cos(math.radians(spec.hfov_deg) / 2) / spec.resolution_m))
+        self.forward = int(math.ceil(spec.max_depth_m / spec.resolution_m))
+        half_width = spec.max_depth_m * math.tan(math.radians(spec.hfov_deg) / 2)
+        self.lateral = 2 * int(math.ceil(half_width / spec.resolution_m))
         self.z_bins = int(math.ceil(2.0 * spec.camera_height_m / spec.resolution_m)) + 1
         f = spec.focal_px
         cx, cy = (spec.width - 1) / 2.0, (spec.height - 1) / 2.0
@@ -140,26 +144,26 @@ class TorchSemExpFusion:
         F = torch.nn.functional
         b, ch, n, m = grid.shape
         k = ch - CATEGORY_OFFSET
-        v_cells, z_bins = self.vision, self.z_bins
+        v_f, v_l, z_bins = self.forward, self.lateral, self.z_bins
         hit = torch.isfinite(depth) & (depth > 0) & (depth < spec.max_depth_m)
         z = torch.where(hit, depth, torch.zeros_like(depth))
         x = z * self.right[None, None, :]
         h = spec.camera_height_m + z * self.up[None, :, None]
-        # egocentric voxel coordinates: agent at (v_cells // 2, 0) looking along +x_vox
-        xi = torch.floor(v_cells / 2 + x / spec.resolution_m).long()
+        # egocentric voxel coordinates: agent at lateral cell v_l // 2, forward cell 0
+        xi = torch.floor(v_l / 2 + x / spec.resolution_m).long()
         zi = torch.floor(z / spec.resolution_m).long()
         hi = torch.floor(h / spec.resolution_m).long()
-        ok = hit & (xi >= 0) & (xi < v_cells) & (zi >= 0) & (zi < v_cells) & (hi >= 0) & (hi < z_bins)
+        ok = hit & (xi >= 0) & (xi < v_l) & (zi >= 0) & (zi < v_f) & (hi >= 0) & (hi < z_bins)
         label = semantic.long().clamp(0, k)
         label = torch.where(label > 0, label, torch.full_like(label, k + 1)) - 1  # 0..k-1, k = none
-        voxel = ((zi * v_cells + xi) * z_bins + hi).clamp(0, v_cells * v_cells * z_bins - 1)
-        feats = torch.zeros(b, k + 2, v_cells * v_cells * z_bins, device=self.device)
+        voxel = ((zi * v_l + xi) * z_bins + hi).clamp(0, v_f * v_l * z_bins - 1)
+        feats = torch.zeros(b, k + 2, v_f * v_l * z_bins, device=self.device)
         flat_ok = ok.reshape(b, -1).float()
         for i in range(b):
             feats[i, 0].index_add_(0, voxel[i].reshape(-1), flat_ok[i])
-            idx = label[i].reshape(-1) * (v_cells * v_cells * z_bins) + voxel[i].reshape(-1)
+            idx = label[i].reshape(-1) * (v_f * v_l * z_bins) + voxel[i].reshape(-1)
             feats[i, 1:].view(-1).index_add_(0, idx, flat_ok[i])
-        feats = feats.view(b, k + 2, v_cells, v_cells, z_bins)
+        feats = feats.view(b, k + 2, v_f, v_l, z_bins)
         lo = int(spec.obstacle_min_height_m / spec.resolution_m)
         hi_bin = int(spec.obstacle_max_height_m / spec.resolution_m) + 1
         floor_bin = int(spec.floor_band_m / spec.resolution_m) + 1
@@ -171,8 +175,8 @@ class TorchSemExpFusion:
         # egocentric canvas of the map size, agent at the centre, forward = up (row decreasing)
         canvas = torch.zeros(b, ch, n, m, device=self.device)
         ego = view.flip(2)  # forward along -row, right along +col
-        r0, c0 = n // 2 - v_cells, m // 2 - v_cells // 2
-        canvas[:, :, r0 : r0 + v_cells, c0 : c0 + v_cells] = ego
+        r0, c0 = n // 2 - v_f, m // 2 - v_l // 2
+        canvas[:, :, r0 : r0 + v_f, c0 : c0 + v_l] = ego
         theta = pose[:, 2] - math.pi / 2  # canvas looks along -row (+y): rotate to the heading
         cos, sin = torch.cos(theta), torch.sin(theta)
         zeros = torch.zeros_like(cos)

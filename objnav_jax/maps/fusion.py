@@ -34,14 +34,14 @@ from objnav_jax.maps.geometry import column_free_depth, pixel_rays, pose_to_cell
 from objnav_jax.maps.spec import MapSpec
 from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState
 
-__all__ = ["Splat", "batched_fuse", "fuse", "fuse_window"]
+__all__ = ["Splat", "batched_fuse", "fuse", "fuse_window", "merge_window", "window_update"]
 
 Splat = Literal["set", "add", "max"]
 
 
 def _point_targets(spec: MapSpec, depth, semantic, pose, origin, shape) -> jnp.ndarray:
-    """i32 [3 * H * W] flat indices into a [C, h, w] window for the obstacle, explored and category
-    channel of every pixel; ``C * h * w`` (out of range, dropped) where a pixel adds nothing."""
+    """Three i32 [H * W] flat indices into a [C, h, w] window: the obstacle, explored and category
+    cell of every pixel; ``C * h * w`` (out of range, dropped) where a pixel adds nothing."""
     right, up = pixel_rays(spec)
     hit = jnp.isfinite(depth) & (depth > 0.0) & (depth < spec.max_depth_m)
     z = jnp.where(hit, depth, 0.0).astype(jnp.float32)
@@ -65,25 +65,66 @@ def _point_targets(spec: MapSpec, depth, semantic, pose, origin, shape) -> jnp.n
     label = semantic.astype(jnp.int32)
     labelled = inside & (label >= 1) & (label <= spec.num_channels - CATEGORY_OFFSET)
     labelled = labelled & (rise > spec.floor_band_m - spec.camera_height_m)
-    targets = jnp.stack(
-        [
-            jnp.where(obstacle, OBSTACLE * plane + flat, drop),
-            jnp.where(inside, EXPLORED * plane + flat, drop),
-            jnp.where(labelled, (CATEGORY_OFFSET + label - 1) * plane + flat, drop),
-        ]
+    targets = (
+        jnp.where(obstacle, OBSTACLE * plane + flat, drop),
+        jnp.where(inside, EXPLORED * plane + flat, drop),
+        jnp.where(labelled, (CATEGORY_OFFSET + label - 1) * plane + flat, drop),
     )
-    # materialise the indices: fused into the scatter, XLA:CPU recomputes them ~3x slower
-    return lax.optimization_barrier(targets.reshape(-1))
+    # 1-D index arrays, one scatter each: XLA:CPU scatters a concatenated or 2-D index array
+    # several times slower (measured in scripts/bench_maps_fusion.py's development)
+    return tuple(t.reshape(-1) for t in targets)
 
 
-def _splat(targets: jnp.ndarray, size: int, splat: Splat) -> jnp.ndarray:
-    """u8 [size]: 1 at every target index (out-of-range targets dropped)."""
-    if splat == "set":
-        return jnp.zeros(size, jnp.uint8).at[targets].set(1, mode="drop")
-    if splat == "max":
-        return jnp.zeros(size, jnp.uint8).at[targets].max(jnp.uint8(1), mode="drop")
-    counts = jnp.zeros(size, jnp.int32).at[targets].add(1, mode="drop")
-    return (counts > 0).astype(jnp.uint8)
+def _splat(targets: tuple[jnp.ndarray, ...], size: int, splat: Splat) -> jnp.ndarray:
+    """u8 [size]: 1 at every index of the i32 1-D ``targets`` (out-of-range ones dropped)."""
+    if splat == "add":
+        counts = jnp.zeros(size, jnp.int32)
+        for t in targets:
+            counts = counts.at[t].add(1, mode="drop")
+        return (counts > 0).astype(jnp.uint8)
+    out = jnp.zeros(size, jnp.uint8)
+    for t in targets:
+        out = out.at[t].set(1, mode="drop") if splat == "set" else out.at[t].max(jnp.uint8(1), mode="drop")
+    return out
+
+
+def window_update(
+    spec: MapSpec, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray, shape: tuple[int, int], splat: Splat
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """What one observation adds: (origin i32 [2] window top-left, new u8 [C, h, w] channels).
+
+    ``shape`` is the static window size (``spec.window_shape``, or ``(N, M)`` for the whole map);
+    ``splat`` the scatter flavour. Channel CURRENT holds the agent's square, VISITED too."""
+    depth = jnp.asarray(depth, jnp.float32)
+    pose = jnp.asarray(pose, jnp.float32)
+    origin = window_origin(spec, pose, shape)
+    channels = spec.num_channels
+    targets = _point_targets(spec, depth, semantic, pose, origin, shape)
+    new = _splat(targets, channels * shape[0] * shape[1], splat).reshape(channels, *shape)
+    free, _ = view_cone(spec, column_free_depth(spec, depth), pose, origin, shape)
+    agent = jnp.floor(pose_to_cell(spec, pose)).astype(jnp.int32) - origin
+    rows = jnp.arange(shape[0], dtype=jnp.int32)[:, None]
+    cols = jnp.arange(shape[1], dtype=jnp.int32)[None, :]
+    near = (jnp.abs(rows - agent[0]) <= spec.location_radius_cells) & (
+        jnp.abs(cols - agent[1]) <= spec.location_radius_cells
+    )
+    near = near.astype(jnp.uint8)
+    new = new.at[EXPLORED].max(free.astype(jnp.uint8))
+    return origin, new.at[CURRENT].set(near).at[VISITED].max(near)
+
+
+def merge_window(grid: jnp.ndarray, lead: tuple, origin: jnp.ndarray, new: jnp.ndarray) -> jnp.ndarray:
+    """Clear CURRENT of ``grid[lead]`` and max ``new`` into its window at ``origin``.
+
+    grid u8 [..., C, N, M] with ``lead`` the indices of the leading axes (``()`` for one map).
+    Written so that XLA updates a donated ``grid`` in place: clear first, then slice."""
+    zero = jnp.int32(0)
+    plane = jnp.zeros((1,) * len(lead) + (1, *grid.shape[-2:]), grid.dtype)
+    grid = lax.dynamic_update_slice(grid, plane, (*lead, jnp.int32(CURRENT), zero, zero))
+    start = (*lead, zero, origin[0], origin[1])
+    size = (1,) * len(lead) + new.shape
+    old = lax.dynamic_slice(grid, start, size)
+    return lax.dynamic_update_slice(grid, jnp.maximum(old, new.reshape(size)), start)
 
 
 def fuse_window(
@@ -97,29 +138,8 @@ def fuse_window(
 ) -> MapState:
     """:func:`fuse` with an explicit static window ``shape`` (the full map is ``(N, M)``) and
     scatter flavour; both exist so the benchmark can compare them."""
-    depth = jnp.asarray(depth, jnp.float32)
-    pose = jnp.asarray(pose, jnp.float32)
-    origin = window_origin(spec, pose, shape)
-    channels = spec.num_channels
-    targets = _point_targets(spec, depth, semantic, pose, origin, shape)
-    new = _splat(targets, channels * shape[0] * shape[1], splat).reshape(channels, *shape)
-
-    free, _ = view_cone(spec, column_free_depth(spec, depth), pose, origin, shape)
-    agent = jnp.floor(pose_to_cell(spec, pose)).astype(jnp.int32) - origin
-    rows = jnp.arange(shape[0], dtype=jnp.int32)[:, None]
-    cols = jnp.arange(shape[1], dtype=jnp.int32)[None, :]
-    near = (jnp.abs(rows - agent[0]) <= spec.location_radius_cells) & (
-        jnp.abs(cols - agent[1]) <= spec.location_radius_cells
-    )
-    near = near.astype(jnp.uint8)
-    new = new.at[EXPLORED].max(free.astype(jnp.uint8))
-    new = new.at[CURRENT].set(near).at[VISITED].max(near)
-
-    start = (jnp.int32(0), origin[0], origin[1])
-    old = lax.dynamic_slice(state.grid, start, (channels, *shape))
-    merged = jnp.maximum(old, new).at[CURRENT].set(near)
-    grid = lax.dynamic_update_slice(state.grid.at[CURRENT].set(0), merged, start)
-    return state._replace(grid=grid)
+    origin, new = window_update(spec, depth, semantic, pose, shape, splat)
+    return state._replace(grid=merge_window(state.grid, (), origin, new))
 
 
 def fuse(spec: MapSpec, state: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray) -> MapState:
@@ -135,9 +155,19 @@ def _fuse_vmapped(spec: MapSpec, states: MapState, depth, semantic, pose) -> Map
     return jax.vmap(partial(fuse, spec))(states, depth, semantic, pose)
 
 
+@partial(jax.jit, static_argnums=0, donate_argnums=1)
+def _fuse_looped(spec: MapSpec, states: MapState, depth, semantic, pose) -> MapState:
+    def body(i, grid):
+        origin, new = window_update(spec, depth[i], semantic[i], pose[i], spec.window_shape, "set")
+        return merge_window(grid, (i,), origin, new)
+
+    grid = lax.fori_loop(0, depth.shape[0], body, states.grid)
+    return states._replace(grid=grid)
+
+
 def batched_fuse(
     spec: MapSpec, states: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray
 ) -> MapState:
     """Fuse a batch: states with a leading [B] axis, depth f32 [B, H, W], semantic i32 [B, H, W],
-    pose f32 [B, 3]. Jitted and vmapped; ``states`` is donated (its buffers are reused)."""
-    return _fuse_vmapped(spec, states, depth, semantic, pose)
+    pose f32 [B, 3]. One jitted call; ``states`` is donated (its buffers are reused)."""
+    return _fuse_looped(spec, states, depth, semantic, pose)

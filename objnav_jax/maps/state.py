@@ -46,5 +46,6 @@ def init_map(spec: MapSpec) -> MapState:
     footprint = (rows * rows + cols * cols) <= radius * radius
     grid = jnp.zeros((spec.num_channels, spec.rows, spec.cols), jnp.uint8)
     grid = grid.at[EXPLORED].set(footprint.astype(jnp.uint8))
-    zeros = jnp.zeros((spec.rows, spec.cols), jnp.float32)
-    return MapState(grid=grid, value=zeros, confidence=zeros)
+    value = jnp.zeros((spec.rows, spec.cols), jnp.float32)
+    confidence = jnp.zeros((spec.rows, spec.cols), jnp.float32)  # a separate buffer (donation)
+    return MapState(grid=grid, value=value, confidence=confidence)
