@@ -25,6 +25,7 @@ from objnav_jax.sim.habitat.convert import (
     quat_rotate,
 )
 from objnav_jax.sim.habitat.semantics import (
+    canonical_name,
     category_for_name,
     category_lookup,
     parse_category_mapping_tsv,
@@ -231,6 +232,7 @@ def test_hssd_lexicon() -> None:
 )  # fmt: skip
 def test_documented_name_mapping(name: str, category: str | None) -> None:
     assert category_for_name(name) == (C[category] if category else 0)
+    assert canonical_name(name) == category
 
 
 # ----------------------------------------------------------------------------- conversion

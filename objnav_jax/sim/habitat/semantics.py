@@ -41,6 +41,7 @@ __all__ = [
     "NAME_TO_CATEGORY",
     "category_for_name",
     "category_lookup",
+    "canonical_name",
     "normalize_name",
     "parse_category_mapping_tsv",
     "parse_hm3d_semantic_txt",
@@ -100,6 +101,12 @@ def category_for_name(name: str, raw_to_mpcat40: Mapping[str, str] | None = None
     if not found and raw_to_mpcat40:
         found = NAME_TO_CATEGORY.get(normalize_name(raw_to_mpcat40.get(key, "")), 0)
     return found
+
+
+def canonical_name(name: str, raw_to_mpcat40: Mapping[str, str] | None = None) -> str | None:
+    """Our category name for a dataset's name (e.g. HSSD's ``couch`` -> ``sofa``), or None."""
+    found = category_for_name(name, raw_to_mpcat40)
+    return CATEGORIES[found - 1] if found else None
 
 
 def category_lookup(
