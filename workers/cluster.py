@@ -1,7 +1,7 @@
-"""Local Ray clusters bound to 127.0.0.1: ``connect`` for the driver, ``LocalHead`` for a real head.
+"""Local Ray clusters bound to 127.0.0.1: ``ray_session`` for the driver, ``LocalHead`` for a real head.
 
-``connect(cfg)`` joins ``cfg.ray.address`` or starts a throwaway in-process cluster
-(``ray.init``), which ``ray.shutdown()`` ends. ``LocalHead`` runs ``ray start --head --block``
+``ray_session(cfg)`` joins ``cfg.ray.address`` (or the job's cluster) or starts a throwaway
+in-process cluster (``ray.init``) for the length of a ``with`` block. ``LocalHead`` runs ``ray start --head --block``
 in a session of its own with every port chosen free at start, token authentication (the
 token lives under a private ``HOME``) and its own ``--temp-dir``; ``stop()`` ends exactly
 that cluster's processes and never calls ``ray stop`` (which stops every cluster of the user).
@@ -9,7 +9,9 @@ that cluster's processes and never calls ``ray stop`` (which stops every cluster
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import math
 import os
 import signal
 import socket
@@ -20,11 +22,11 @@ import urllib.error
 import urllib.request
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterator
 
-__all__ = ["LocalHead", "connect", "free_port"]
+__all__ = ["LocalHead", "free_port", "ray_session"]
 
 LOOPBACK = "127.0.0.1"
-_LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
 
 
 def free_port() -> int:
@@ -34,34 +36,60 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def connect(cfg, num_cpus: float | None = None) -> bool:
-    """Connect this process to Ray; returns True when it started a local cluster of its own.
+def _loopback_env() -> dict[str, str]:
+    """Environment that keeps a local cluster on 127.0.0.1, off the fixed metrics ports."""
+    return {
+        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+        "AUTOSCALER_METRIC_PORT": str(free_port()),
+        "DASHBOARD_METRIC_PORT": str(free_port()),
+    }
 
-    Inside a Ray job (``ray job submit``) ``ray.init()`` joins the job's cluster; with
-    ``ray.address`` set it joins that cluster; otherwise it starts one on 127.0.0.1 with enough
-    CPUs for the workers and the model actor (at least this machine's count).
+
+@contextlib.contextmanager
+def ray_session(cfg) -> Iterator[bool]:
+    """Connect this process to Ray for the ``with`` block; yields True when it started a
+    throwaway local cluster (ended on exit), False when it joined one.
+
+    Inside a Ray job (``ray job submit``, which sets ``RAY_ADDRESS``) or with ``ray.address``
+    set it joins that cluster; otherwise it starts one on 127.0.0.1 with enough CPUs for the
+    workers and the model actor (at least this machine's count) and no dashboard.
     """
     import ray
+    import ray._private.ray_constants as ray_constants
 
+    quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
     if ray.is_initialized():
-        return False
-    quiet = {"log_to_driver": False, "configure_logging": True, "logging_level": logging.WARNING}
-    if cfg.ray.address or os.environ.get("RAY_ADDRESS") or os.environ.get("RAY_JOB_ID"):
+        yield False
+        return
+    if cfg.ray.address or os.environ.get("RAY_ADDRESS"):
         ray.init(address=cfg.ray.address or None, **quiet)
-        return False
-    for key, value in _LOOPBACK_ENV.items():
-        os.environ.setdefault(key, value)
-    if num_cpus is None:
-        needed = cfg.ray.num_workers * cfg.ray.cpus_per_worker + cfg.ray.model_actor_cpus
-        num_cpus = max(os.cpu_count() or 1, int(needed + 0.999))
-    ray.init(
-        num_cpus=int(num_cpus),
-        num_gpus=int(cfg.vlm.num_gpus + 0.999) if cfg.vlm.num_gpus else None,
-        include_dashboard=False,
-        _node_ip_address=LOOPBACK,
-        **quiet,
-    )
-    return True
+        try:
+            yield False
+        finally:
+            ray.shutdown()
+        return
+    saved_env = {k: os.environ.get(k) for k in _loopback_env()}
+    saved_flag = ray_constants.ENABLE_RAY_CLUSTER
+    os.environ.update(_loopback_env())
+    ray_constants.ENABLE_RAY_CLUSTER = False  # read by this process when it picks its node address
+    needed = cfg.ray.num_workers * cfg.ray.cpus_per_worker + cfg.ray.model_actor_cpus
+    try:
+        ray.init(
+            num_cpus=max(os.cpu_count() or 1, math.ceil(needed)),
+            num_gpus=math.ceil(cfg.vlm.num_gpus),
+            include_dashboard=False,
+            _node_ip_address=LOOPBACK,
+            **quiet,
+        )
+        yield True
+    finally:
+        ray.shutdown()
+        ray_constants.ENABLE_RAY_CLUSTER = saved_flag
+        for key, value in saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def _tree(root: int) -> list[int]:
@@ -120,7 +148,7 @@ class LocalHead:
         self.address, self.dashboard_url = f"{LOOPBACK}:{port}", f"http://{LOOPBACK}:{dash}"
         self.env = {
             **os.environ,
-            **_LOOPBACK_ENV,
+            **_loopback_env(),
             "HOME": str(home),
             "PATH": bin_dir + os.pathsep + os.environ.get("PATH", ""),
             "RAY_ADDRESS": self.address,

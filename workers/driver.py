@@ -1,0 +1,401 @@
+"""``objnav-jax eval --ray``: hand episodes to environment workers and write each result once.
+
+The driver keeps every worker's inbox topped up with a small chunk beyond its environments
+(a dead worker loses at most ``envs_per_worker + chunk`` unfinished episodes), writes each
+record through :class:`~objnav_jax.eval.results.ResultsWriter` as it arrives (appended, flushed,
+duplicates refused) and counts tries per :func:`~objnav_jax.eval.results.episode_key`. A worker
+that dies (killed, out of memory) is restarted by Ray; an exception inside a worker's
+evaluator fails its unfinished episodes in place. Either way those episodes run again; an
+episode whose last allowed try (``eval.max_episode_tries``) is due runs alone on an empty
+worker, so that a crash is blamed on it and not on its neighbours, and after its last failed
+try it is recorded with ``failure_reason: "error: ..."``. A killed driver loses nothing that
+was written; ``--resume`` runs the rest.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import sys
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import ray
+from ray.exceptions import RayError
+
+from objnav_jax.config import Config, dump_config
+from objnav_jax.errors import UserError
+from objnav_jax.eval.results import ResultsWriter, episode_key
+from objnav_jax.sim import Episode, load_episodes
+from workers.cluster import ray_session
+from workers.env_worker import make_env_worker
+
+__all__ = ["EpisodeLedger", "WorkersLostError", "error_record", "run_distributed"]
+
+EXCHANGE_WAIT_S = 0.5  # how long one exchange waits in a worker for a finished episode
+
+
+class WorkersLostError(UserError, RuntimeError):
+    """Every worker died for good before the dataset was done (the results so far are kept)."""
+
+
+def error_record(ep: Episode, message: str, tries: int) -> dict:
+    """The record of an episode whose ``tries`` tries all failed (``message``: ``Type: text``),
+    with the runner's fields: a failure with SPL 0 and nothing measured."""
+    return {
+        "episode_id": ep.episode_id,
+        "scene_id": ep.scene_id,
+        "object_category": ep.object_category,
+        "success": False,
+        "spl": 0.0,
+        "soft_spl": 0.0,
+        "distance_to_goal": None,
+        "distance_to_object": None,
+        "geodesic_distance": None,
+        "dataset_geodesic_distance": ep.geodesic_distance,
+        "num_steps": 0,
+        "path_length": 0.0,
+        "stop_called": False,
+        "collisions": 0,
+        "failure_reason": f"error: {message}"[:500],
+        "vlm_calls": 0,
+        "vlm_fallbacks": 0,
+        "vlm_fallback_reasons": {},
+        "vlm_log": [],
+        "tries": tries,
+        "wall_s": 0.0,
+        "trajectory": [],
+        "distance_to_goal_trace": [],
+    }
+
+
+@dataclass
+class EpisodeLedger:
+    """Which episodes wait, which worker holds which, and how often each failed (no Ray)."""
+
+    episodes: list[Episode]
+    max_tries: int
+    pending: collections.deque = field(init=False)
+    solo_pending: collections.deque = field(init=False, default_factory=collections.deque)
+    held: dict[int, dict[str, Episode]] = field(init=False, default_factory=dict)
+    solo: set[int] = field(init=False, default_factory=set)  # workers running a last try alone
+    tries: collections.Counter = field(init=False, default_factory=collections.Counter)
+
+    def __post_init__(self) -> None:
+        self.pending = collections.deque(self.episodes)
+
+    def take(self, worker: int, room: int) -> list[Episode]:
+        """Up to ``room`` episodes for ``worker``; a last try goes alone to an empty worker."""
+        held = self.held.setdefault(worker, {})
+        if worker in self.solo:
+            return []
+        if not held and self.solo_pending:
+            self.solo.add(worker)
+            chosen = [self.solo_pending.popleft()]
+        else:
+            chosen = [self.pending.popleft() for _ in range(min(room, len(self.pending)))]
+        held.update((episode_key(ep), ep) for ep in chosen)
+        return chosen
+
+    def finish(self, worker: int, record: dict) -> None:
+        self.held.get(worker, {}).pop(episode_key(record), None)
+        if not self.held.get(worker):
+            self.solo.discard(worker)
+
+    def fail(self, worker: int, message: str) -> list[dict]:
+        """Every episode ``worker`` holds failed once; returns the error records of those out
+        of tries, queues the rest again (first in line)."""
+        failed = list(self.held.pop(worker, {}).values())
+        self.solo.discard(worker)
+        out = []
+        for ep in reversed(failed):
+            key = episode_key(ep)
+            self.tries[key] += 1
+            if self.tries[key] >= self.max_tries:
+                out.append(error_record(ep, message, self.tries[key]))
+            elif self.tries[key] == self.max_tries - 1:
+                self.solo_pending.appendleft(ep)
+            else:
+                self.pending.appendleft(ep)
+        return out[::-1]
+
+    def holding(self, worker: int) -> int:
+        return len(self.held.get(worker, {}))
+
+    def waiting(self) -> int:
+        return len(self.pending) + len(self.solo_pending)
+
+    def done(self) -> bool:
+        return not self.waiting() and not any(self.held.values())
+
+
+@dataclass
+class WorkerStats:
+    """Per-worker counters for summary.json."""
+
+    episodes: int = 0
+    env_steps: int = 0
+    failures: int = 0  # unfinished episode sets lost to a death or an exception
+    restarts: int = 0
+    pids: list[int] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+
+
+class _Progress:
+    """The single-process run's tqdm bar (SR, SPL, env steps/s) plus the workers alive and the
+    model actor's queue."""
+
+    def __init__(self, cfg: Config, total: int):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, disable=not cfg.eval.progress, unit="ep", dynamic_ncols=True)
+        self.t0 = time.perf_counter()
+
+    def update(self, n: int, done: list[dict], env_steps: int, **extra) -> None:
+        wall = time.perf_counter() - self.t0
+        postfix = {}
+        if done:
+            postfix["SR"] = f"{np.mean([r['success'] for r in done]):.2f}"
+            postfix["SPL"] = f"{np.mean([r['spl'] or 0.0 for r in done]):.2f}"
+        postfix["steps_s"] = f"{env_steps / max(wall, 1e-9):.0f}"
+        self.bar.set_postfix(postfix | extra, refresh=False)
+        self.bar.update(n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+class _Driver:
+    """One run: workers, their in-flight exchanges and the results file."""
+
+    def __init__(self, cfg: Config, writer: ResultsWriter, todo: list[Episode], model_actor, model_name: str):
+        self.cfg = cfg
+        self.writer = writer
+        self.ledger = EpisodeLedger(todo, cfg.eval.max_episode_tries)
+        self.model_actor = model_actor
+        self.room = cfg.ray.envs_per_worker + max(1, (cfg.ray.envs_per_worker + 1) // 2)
+        self.workers = {i: make_env_worker(cfg, i, model_name) for i in range(cfg.ray.num_workers)}
+        self.stats = {i: WorkerStats() for i in self.workers}
+        self.exchanges: dict = {}  # ObjectRef -> worker index
+        self.probes: dict = {}  # ObjectRef -> worker index (waiting for a restarted worker)
+        self.dead: set[int] = set()  # out of restarts
+        self.model_queue: int | None = None
+        self._model_ref = None
+        self.progress = _Progress(cfg, total=len(todo))
+
+    def run(self) -> None:
+        for i in self.workers:
+            self.probes[self.workers[i].info.remote()] = i
+        while not self.ledger.done():
+            refs = [*self.exchanges, *self.probes]
+            if not refs:
+                last = next((s.errors[-1] for s in self.stats.values() if s.errors), "no error reported")
+                raise WorkersLostError(
+                    f"all {len(self.stats)} Ray workers died with {self.ledger.waiting()} episodes left "
+                    f"(last: {last}); the results so far are kept: run again with --resume"
+                )
+            ready, _ = ray.wait(refs, num_returns=1, timeout=1.0)
+            for ref in ready:
+                if ref in self.exchanges:
+                    self._on_exchange(ref, self.exchanges.pop(ref))
+                else:
+                    self._on_probe(ref, self.probes.pop(ref))
+            self._poll_model_queue()
+            self._show(0)
+
+    def env_steps(self) -> int:
+        return sum(s.env_steps for s in self.stats.values())
+
+    def _show(self, written: int) -> None:
+        alive = len(self.workers) - len(self.dead) - len(set(self.probes.values()))
+        extra = {"workers": f"{alive}/{len(self.workers)}"}
+        if self.model_queue is not None:
+            extra["model_queue"] = self.model_queue
+        self.progress.update(written, self.writer.records, self.env_steps(), **extra)
+
+    def _idle(self) -> list[int]:
+        busy = {*self.exchanges.values(), *self.probes.values(), *self.dead}
+        return [i for i in self.workers if i not in busy]
+
+    def _send(self, i: int) -> None:
+        """Top up worker ``i`` and wait for its records (nothing to do: it stays idle)."""
+        episodes = self.ledger.take(i, self.room - self.ledger.holding(i))
+        if episodes or self.ledger.holding(i):
+            self.exchanges[self.workers[i].exchange.remote(episodes, EXCHANGE_WAIT_S)] = i
+
+    def _on_exchange(self, ref, i: int) -> None:
+        try:
+            reply = ray.get(ref)
+        except RayError as err:
+            self._fail(i, f"{type(err).__name__}: worker {i} (pid {self._pid(i)}) died")
+            self.probes[self.workers[i].info.remote()] = i
+            return
+        written = 0
+        for record in reply["records"]:
+            self.ledger.finish(i, record)
+            if self.writer.write(record):
+                written += 1
+                self.stats[i].episodes += 1
+                self.stats[i].env_steps += int(record.get("num_steps") or 0)
+        if reply["fatal"]:
+            raise UserError(f"worker {i}: {reply['error']}")
+        if reply["error"] is not None:
+            self._fail(i, reply["error"])
+        self._show(written)
+        self._send(i)
+
+    def _on_probe(self, ref, i: int) -> None:
+        try:
+            info = ray.get(ref)
+        except RayError as err:
+            self.dead.add(i)
+            self.stats[i].errors.append(_first_line(err))
+            self._fail(i, f"{type(err).__name__}: worker {i} is gone (out of restarts)")
+            return
+        pids = self.stats[i].pids
+        if not pids or pids[-1] != info["pid"]:
+            self.stats[i].restarts += bool(pids)
+            pids.append(info["pid"])
+        self._send(i)
+
+    def _pid(self, i: int) -> int | None:
+        return self.stats[i].pids[-1] if self.stats[i].pids else None
+
+    def _fail(self, i: int, message: str) -> None:
+        """Worker ``i`` lost what it held; write the episodes out of tries, wake idle workers."""
+        if self.ledger.holding(i):
+            self.stats[i].failures += 1
+            self.stats[i].errors.append(message)
+        written = sum(self.writer.write(r) for r in self.ledger.fail(i, message))
+        self._show(written)
+        for j in self._idle():
+            if j != i:
+                self._send(j)
+
+    def _poll_model_queue(self) -> None:
+        """Ask the model actor for its queue length now and then (never blocks)."""
+        if self.model_actor is None:
+            return
+        if self._model_ref is not None:
+            ready, _ = ray.wait([self._model_ref], timeout=0)
+            if not ready:
+                return
+            try:
+                self.model_queue = int(ray.get(self._model_ref).get("queue", 0))
+            except (RayError, AttributeError, TypeError, ValueError):
+                self.model_queue = None
+        self._model_ref = self.model_actor.stats.remote()
+
+    def worker_summary(self, wall_s: float) -> list[dict]:
+        return [
+            {
+                "worker": i,
+                "episodes": s.episodes,
+                "env_steps": s.env_steps,
+                "episodes_per_hour": 3600.0 * s.episodes / wall_s if wall_s > 0 else None,
+                "env_steps_per_s": s.env_steps / wall_s if wall_s > 0 else None,
+                "restarts": s.restarts,
+                "failures": s.failures,
+                "pids": s.pids,
+                "errors": s.errors[-10:],
+            }
+            for i, s in self.stats.items()
+        ]
+
+    def close(self) -> None:
+        self.progress.close()
+        for handle in [*self.workers.values(), self.model_actor]:
+            if handle is not None:
+                ray.kill(handle, no_restart=True)
+
+
+_PATH_FIELDS = {
+    "sim": ("scenes_dir", "scene_dataset_config"),
+    "dataset": ("path",),
+    "vlm": ("model", "prompts_file", "target_descriptions_file", "cache_dir"),
+    "embedder": ("model",),
+    "detection": ("detector_path",),
+}
+
+
+def absolute_paths(cfg: Config) -> Config:
+    """``cfg`` with its relative file paths made absolute (the ones that exist here, and the
+    cache), so that workers find them whatever their working directory. A multi-node cluster
+    needs them on storage every node sees."""
+    sections = {}
+    for name, keys in _PATH_FIELDS.items():
+        section = getattr(cfg, name)
+        changes = {}
+        for key in keys:
+            value = getattr(section, key)
+            path = Path(value)
+            if value and not path.is_absolute() and (path.exists() or key == "cache_dir"):
+                changes[key] = str(path.resolve())
+        sections[name] = dataclasses.replace(section, **changes)
+    return dataclasses.replace(cfg, **sections)
+
+
+def _model_actor(cfg: Config) -> tuple[object, str]:
+    """The shared model actor and its (unique) name, by which workers find it."""
+    from workers.model_actor import create_model_actor
+
+    name = f"objnav-model-{uuid.uuid4().hex[:12]}"
+    actor = create_model_actor(cfg, name=name)
+    try:
+        ray.get(actor.stats.remote())
+    except RayError as err:
+        raise UserError(f"the model actor did not start: {_first_line(err)}") from None
+    return actor, name
+
+
+def _first_line(err: BaseException) -> str:
+    """The innermost cause's ``Type: message`` of a Ray error, on one line."""
+    cause = getattr(err, "cause", None) or err
+    lines = [ln for ln in str(cause).splitlines() if ln.strip()]
+    return f"{type(cause).__name__}: {lines[-1].strip() if lines else ''}"[:300]
+
+
+def _model_stats(model_actor) -> dict | None:
+    try:
+        return ray.get(model_actor.stats.remote(), timeout=30)
+    except RayError:
+        return None
+
+
+def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
+    """Evaluate the configured dataset on Ray workers; writes episodes.jsonl, config.yaml and
+    summary.json/md into ``out_dir`` and returns the summary."""
+    from objnav_jax.eval.summary import summarize, write_summary
+
+    out_dir = Path(out_dir)
+    episodes = load_episodes(cfg)
+    t0 = time.monotonic()
+    with ResultsWriter(out_dir, resume=resume) as writer, ray_session(cfg):
+        dump_config(cfg, out_dir / "config.yaml")
+        todo = [ep for ep in episodes if episode_key(ep) not in writer.done]
+        remote_cfg = absolute_paths(cfg)
+        model_actor, model_name = _model_actor(remote_cfg)
+        driver = _Driver(remote_cfg, writer, todo, model_actor, model_name)
+        try:
+            driver.run()
+            model_stats = _model_stats(model_actor)
+        finally:
+            driver.close()
+        wall_s = time.monotonic() - t0
+        keys = {episode_key(ep) for ep in episodes}
+        records = [r for r in writer.records if episode_key(r) in keys]
+        summary = summarize(records, cfg, wall_s=wall_s, model_stats=model_stats)
+        summary["run_env_steps"] = driver.env_steps()
+        summary["run_env_steps_per_s"] = driver.env_steps() / wall_s if wall_s > 0 else None
+        summary["ray"] = {
+            "workers": driver.worker_summary(wall_s),
+            "episodes_this_run": len(todo),
+            "cluster_resources": ray.cluster_resources(),
+        }
+        write_summary(out_dir, summary)
+    if any(w["failures"] for w in summary["ray"]["workers"]):
+        print(f"objnav-jax: some workers failed and were retried; see {out_dir}/summary.json", file=sys.stderr)
+    return summary
