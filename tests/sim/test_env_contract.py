@@ -188,3 +188,30 @@ def test_distances_and_metric_ranges(backend) -> None:
         r = m.result(cfg.eval.success_rule, cfg.eval.success_distance_m, cfg.eval.paper_success_distance_m)
         assert r["success"] == 0.0 and r["num_steps"] == 30  # never stopped
         assert 0.0 <= r["soft_spl"] <= 1.0 and r["path_length"] <= 30 * cfg.sim.forward_step_m + 1e-3
+
+
+def test_resetting_one_slot_leaves_the_others(backend) -> None:
+    _, env, episodes = backend
+    _reset(env, episodes)
+    env.step(np.array([ACTION_TURN_LEFT, ACTION_TURN_LEFT], np.int32))
+    pose0, pos0 = env.observe().pose[0].copy(), env.agent_positions()[0].copy()
+    env.reset_slots([1], [episodes[NUM_ENVS]])  # a third episode into slot 1
+    np.testing.assert_allclose(env.observe().pose[0], pose0, atol=1e-5)
+    np.testing.assert_allclose(env.agent_positions()[0], pos0, atol=1e-5)
+    np.testing.assert_allclose(env.observe().pose[1], 0.0, atol=1e-4)
+    start = np.asarray(episodes[NUM_ENVS].start_position)
+    np.testing.assert_allclose(env.agent_positions()[1, [0, 2]], start[[0, 2]], atol=1e-3)
+
+
+def test_slots_without_an_episode_ignore_actions(backend) -> None:
+    cfg, _, episodes = backend
+    from objnav_jax.sim import make_env
+
+    env = make_env(cfg, NUM_ENVS)
+    try:
+        env.reset_slots([0], episodes[:1])
+        result = env.step(np.array([ACTION_TURN_LEFT, ACTION_MOVE_FORWARD], np.int32))
+        assert result.observation.rgb.shape[0] == NUM_ENVS and not result.collided[1]
+        assert result.observation.pose[0, 2] == pytest.approx(math.radians(cfg.sim.turn_angle_deg), abs=1e-4)
+    finally:
+        env.close()
