@@ -51,7 +51,7 @@ def test_backend_modules_import_without_habitat_sim() -> None:
         "import objnav_jax.sim.habitat, objnav_jax.sim.habitat.env, objnav_jax.sim.habitat.settings\n"
         "import objnav_jax.sim.habitat.semantics, objnav_jax.sim.habitat.convert\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
 
 
@@ -61,6 +61,7 @@ def test_cli_eval_exits_2_with_one_line(tmp_path: Path) -> None:
         [sys.executable, "-m", "objnav_jax", "eval", "--config", "configs/hm3d.yaml", "--out", str(tmp_path / "out")],
         cwd=REPO,
         capture_output=True,
+        check=False,
         text=True,
         timeout=300,
     )

@@ -14,7 +14,8 @@ or, for HSSD-style scenes without objects, the categories' ``index()`` and ``nam
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING, Any, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -59,7 +60,7 @@ class HabitatEnv:
     EpisodeError when a scene cannot be loaded.
     """
 
-    def __init__(self, cfg: "Config", num_envs: int) -> None:
+    def __init__(self, cfg: Config, num_envs: int) -> None:
         self._hs = require_habitat_sim()
         from habitat_sim.utils import common as hs_common  # quat_from_coeffs / quat_to_coeffs
 
@@ -121,7 +122,7 @@ class HabitatEnv:
             else:
                 slot.sim.close(destroy=False)
                 slot.sim.reconfigure(conf)
-        except Exception as err:  # habitat-sim raises RuntimeError/AssertionError on bad scenes
+        except (RuntimeError, AssertionError, ValueError) as err:  # what habitat-sim raises on bad scenes
             raise EpisodeError(f"{path}: habitat-sim cannot load the scene ({type(err).__name__}: {err})") from None
         slot.scene = scene_id
         pairs, boxes = [], {}

@@ -30,7 +30,7 @@ from __future__ import annotations
 import csv
 import io
 import json
-from typing import Iterable, Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 
@@ -39,9 +39,9 @@ from objnav_jax.sim.types import EpisodeError
 
 __all__ = [
     "NAME_TO_CATEGORY",
+    "canonical_name",
     "category_for_name",
     "category_lookup",
-    "canonical_name",
     "normalize_name",
     "parse_category_mapping_tsv",
     "parse_hm3d_semantic_txt",

@@ -125,6 +125,5 @@ def resolve_scene_path(scene_id: str, scenes_dir: str) -> str:
     ``scenes_dir``. An absolute ``scene_id`` or an empty ``scenes_dir`` is kept as is."""
     if os.path.isabs(scene_id) or not scenes_dir:
         return scene_id
-    if scene_id.startswith(DEFAULT_SCENE_PATH_PREFIX):
-        scene_id = scene_id[len(DEFAULT_SCENE_PATH_PREFIX) :]
+    scene_id = scene_id.removeprefix(DEFAULT_SCENE_PATH_PREFIX)
     return os.path.join(scenes_dir, scene_id)
