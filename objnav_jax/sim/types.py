@@ -98,7 +98,8 @@ class StepResult(NamedTuple):
     """What one batched step returns.
 
     observation  Observation after the actions
-    collided     bool [B]  a move_forward was blocked (the agent did not move)
+    collided     bool [B]  a move_forward was blocked: the agent moved less than the step
+                           (built-in sim: not at all; habitat-sim: up to the obstacle)
     """
 
     observation: Observation
