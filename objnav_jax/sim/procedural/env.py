@@ -23,7 +23,7 @@ import numpy as np
 from objnav_jax.config import Config
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.dynamics import AgentState, DynamicsSpec, step_agent, wrap_angle
-from objnav_jax.sim.procedural.render import RenderSpec, SceneTables, Views, render_view, scene_tables
+from objnav_jax.sim.procedural.render import RenderSpec, Views, pack_scene, render_view
 from objnav_jax.sim.procedural.scene import GRID_CELLS, Scene, SceneObject, world_to_cell
 from objnav_jax.sim.procedural.scene_io import load_scene
 from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation, StepResult
@@ -46,7 +46,7 @@ class SlotTruth:
 def render_spec(cfg: Config) -> RenderSpec:
     s = cfg.sim
     return RenderSpec(s.width, s.height, s.hfov_deg, s.camera_height_m, s.min_depth_m, s.max_depth_m,
-                      grid_rows=GRID_CELLS, grid_cols=GRID_CELLS)
+                      GRID_CELLS, GRID_CELLS)
 
 
 def dynamics_spec(cfg: Config) -> DynamicsSpec:
@@ -80,13 +80,13 @@ def _episode_pose(state: AgentState, start: jax.Array) -> jax.Array:
 
 
 @partial(jax.jit, static_argnums=(0,))
-def _render_batch(rspec: RenderSpec, tables: SceneTables, state: AgentState, start: jax.Array):
+def _render_batch(rspec: RenderSpec, tables: jax.Array, state: AgentState, start: jax.Array):
     views = jax.vmap(partial(render_view, rspec))(tables, state.x, state.z, state.yaw)
     return views, _episode_pose(state, start)
 
 
 @partial(jax.jit, static_argnums=(0, 1))
-def _step_batch(rspec: RenderSpec, dspec: DynamicsSpec, tables: SceneTables, blocked: jax.Array,
+def _step_batch(rspec: RenderSpec, dspec: DynamicsSpec, tables: jax.Array, blocked: jax.Array,
                 state: AgentState, actions: jax.Array, start: jax.Array):
     state, collided = jax.vmap(partial(step_agent, dspec))(blocked, state, actions)
     views = jax.vmap(partial(render_view, rspec))(tables, state.x, state.z, state.yaw)
@@ -109,8 +109,7 @@ class ProceduralEnv:
         self._rspec = render_spec(cfg)
         self._dspec = dynamics_spec(cfg)
         cells = GRID_CELLS * GRID_CELLS
-        self._host_tables = (np.zeros((self._b, cells), np.float32), np.zeros((self._b, cells), np.int32),
-                             np.zeros((self._b, cells), np.int32))
+        self._host_tables = np.zeros((self._b, cells), np.int32)  # pack_scene per slot
         self._host_blocked = np.zeros((self._b, cells), bool)
         self._upload_scenes()
         zeros = jnp.zeros((self._b,), jnp.float32)
@@ -118,7 +117,7 @@ class ProceduralEnv:
         self._start = np.zeros((self._b, 3), np.float32)  # world x, z, yaw at the episode start
         self._active = np.zeros((self._b,), bool)
         self._truth: list[SlotTruth | None] = [None] * self._b
-        self._scenes: OrderedDict[str, tuple[Scene, tuple[np.ndarray, ...], np.ndarray, np.ndarray]] = OrderedDict()
+        self._scenes: OrderedDict[str, tuple[Scene, np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
         self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self._obs: Observation | None = None
 
@@ -129,14 +128,14 @@ class ProceduralEnv:
     # ------------------------------------------------------------------ scenes and truth
 
     def _upload_scenes(self) -> None:
-        self._tables = SceneTables(*(jnp.asarray(a) for a in self._host_tables))
+        self._tables = jnp.asarray(self._host_tables)
         self._blocked = jnp.asarray(self._host_blocked)
 
     def _scene(self, scene_id: str):
         if scene_id not in self._scenes:
             scene = load_scene(Path(self._cfg.sim.scenes_dir) / scene_id)
             trav = gt.traversible(scene, self._cfg.sim.agent_radius_m)
-            self._scenes[scene_id] = (scene, scene_tables(scene), gt.obstacles(scene).reshape(-1), trav)
+            self._scenes[scene_id] = (scene, pack_scene(scene), gt.obstacles(scene).reshape(-1), trav)
             if len(self._scenes) > _CACHE_SIZE:
                 self._scenes.popitem(last=False)
         self._scenes.move_to_end(scene_id)
@@ -185,8 +184,7 @@ class ProceduralEnv:
             if not (0 <= row < GRID_CELLS and 0 <= col < GRID_CELLS):
                 raise EpisodeError(f"episode {ep.episode_id!r}: start position {ep.start_position} is outside "
                                    f"scene {ep.scene_id!r}")
-            for k in range(3):
-                self._host_tables[k][slot] = tables[k]
+            self._host_tables[slot] = tables
             self._host_blocked[slot] = blocked
             x[slot], z[slot], yaw[slot] = sx, sz, yaw_from_quaternion(ep.start_rotation)
             self._start[slot] = (sx, sz, yaw[slot])

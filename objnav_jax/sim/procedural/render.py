@@ -1,18 +1,22 @@
 """Batched 2.5D renderer: RGB, z-depth, category and instance images of a column grid.
 
 Exact for a level pinhole camera over a scene where every cell is a solid column standing on
-the floor, under a flat ceiling. Per image column the horizontal ray is marched in steps of at
-most one cell; where a step crosses both an x and a z cell boundary the cell between is
-inserted, so the samples visit every cell the ray passes through, in order (an exact grid
-traversal). Each sample's cell gives its exact entry and exit depths (slab test),
-so a column's front face is seen at its entry depth and its top (when below the camera) up to
-its exit depth. A sample's column top has elevation tangent ``a_s = (h - cam) / d`` (``d`` the
-exit depth below the camera height, the entry depth above it); the running maximum ``A_s`` is
-monotone and pixel row ``v`` (``tan phi_v = (cy - v - 0.5) / f``) sees the first sample with
-``A_s >= tan phi_v``. That index comes from a per-column histogram of first rows plus a
-reverse cumulative sum. Floor cells are columns of height 0; rows above every column top see
-the ceiling. Only z-depth up to ``max_depth_m`` is marched: farther pixels read
-``max_depth_m``, label 0 and a dark fog colour.
+the floor, under a flat ceiling at CEILING_M (walls reach it).
+
+Per image column the horizontal ray is marched in steps of at most one cell; where a step
+crosses both an x and a z cell boundary the cell between is inserted, so the samples visit
+every cell the ray passes through, in order (an exact grid traversal). Each sample's cell
+gives its exact entry and exit z-depths (slab test). A non-floor column of height ``h`` is
+hit by pixel rows with ``tan phi <= a_s``, ``a_s = (h - cam) / d`` (``d`` the exit depth when
+``h`` is below the camera, so its top is seen, else the entry depth); row ``v``
+(``tan phi_v = (cy - v - 0.5) / f``) sees the first sample with ``a_s >= tan phi_v``, that is
+the first *record* of the running maximum of ``a``. One ``lax.scan`` along the ray keeps the
+first ``MAX_RECORDS`` records per column, merging consecutive cells of the same column top
+(one surface); each pixel then picks its record by comparing ``tan phi`` with their
+thresholds (MAX_RECORDS selects per pixel, no gathers). The floor is the plane y = 0: a pixel looking down sees it when its ray reaches
+the floor before the record's cell; rows above every record see the ceiling. Depths of floor,
+ceiling and column tops are the exact ray-plane intersections. Only z-depth up to
+``max_depth_m`` is marched: farther pixels read ``max_depth_m``, label 0 and a fog colour.
 
 Write the single-view function, ``jax.vmap`` it over environments at the call site.
 """
@@ -30,23 +34,31 @@ import numpy as np
 from objnav_jax.categories import CATEGORY_COLORS
 from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, ROOM_TYPES, X_MIN, Z_MIN, Scene
 
-__all__ = ["RenderSpec", "SceneTables", "Views", "render_view", "scene_tables"]
+__all__ = ["MAX_RECORDS", "RenderSpec", "Views", "pack_scene", "render_view"]
 
-_LABEL_BITS = 5  # packed label = instance << 5 | category (categories < 32)
+MAX_RECORDS = 6  # visible surfaces kept per image column (beyond: the last one is replaced);
+# apartments need at most 4 (measured over 100k random columns)
+# packed cell: category (bits 0-4) | instance (5-14) | colour class (15-19) | height cm (20-28)
+_INST_SHIFT, _CLASS_SHIFT, _H_SHIFT = 5, 15, 20
+_CLUTTER_CLASS = len(CATEGORY_COLORS) + len(ROOM_TYPES)
+_OUTSIDE_CLASS = _CLUTTER_CLASS + 1
 CLUTTER_RGB = (120, 100, 80)
 OUTSIDE_RGB = (40, 40, 40)
+FLOOR_RGB = (150, 115, 80)
 CEILING_RGB = (235, 235, 230)
 FOG_RGB = (20, 20, 25)
-# per room type (ROOM_TYPES order): wall colour, floor colour
-ROOM_RGB = {
-    "living_room": ((215, 200, 170), (150, 110, 70)),
-    "kitchen": ((225, 225, 200), (170, 170, 160)),
-    "bedroom": ((180, 190, 215), (160, 120, 90)),
-    "bathroom": ((200, 225, 225), (190, 190, 200)),
-    "dining_room": ((220, 190, 170), (140, 100, 65)),
-    "office": ((200, 210, 190), (120, 120, 130)),
-    "hallway": ((210, 205, 195), (130, 115, 100)),
+WALL_RGB = {  # per room type
+    "living_room": (215, 200, 170),
+    "kitchen": (225, 225, 200),
+    "bedroom": (180, 190, 215),
+    "bathroom": (200, 225, 225),
+    "dining_room": (220, 190, 170),
+    "office": (200, 210, 190),
+    "hallway": (210, 205, 195),
 }
+# colour of each class: categories 0..16, walls per room type, clutter, outside
+CLASS_RGB = np.array(list(CATEGORY_COLORS) + [WALL_RGB[t] for t in ROOM_TYPES] + [CLUTTER_RGB, OUTSIDE_RGB],
+                     dtype=np.float32)
 
 
 @dataclass(frozen=True)
@@ -59,7 +71,6 @@ class RenderSpec:
     camera_height_m: float
     min_depth_m: float
     max_depth_m: float
-    samples_per_cell: int = 1  # march steps per cell width (horizontal, at the image edge)
     grid_rows: int = 320
     grid_cols: int = 320
 
@@ -69,25 +80,12 @@ class RenderSpec:
 
     @property
     def step_m(self) -> float:
-        """Z-depth between march steps: at most CELL_M / samples_per_cell horizontally."""
-        edge = math.hypot(1.0, self.width / 2 / self.focal_px)
-        return CELL_M / self.samples_per_cell / edge
+        """Z-depth per march step: one cell width horizontally at the image edge."""
+        return CELL_M / math.hypot(1.0, self.width / 2 / self.focal_px)
 
     @property
-    def num_samples(self) -> int:
-        """Samples per image column: two per march step (see render_view)."""
-        return 2 * int(math.ceil(self.max_depth_m / self.step_m))
-
-
-class SceneTables(NamedTuple):
-    """Per-cell lookup tables of one scene, flattened row-major over the grid [N * M].
-
-    height f32 (metres), label i32 (instance << 5 | category), rgb i32 (0xRRGGBB).
-    """
-
-    height: jax.Array
-    label: jax.Array
-    rgb: jax.Array
+    def num_steps(self) -> int:
+        return int(math.ceil(self.max_depth_m / self.step_m))
 
 
 class Views(NamedTuple):
@@ -100,61 +98,82 @@ class Views(NamedTuple):
     instance: jax.Array
 
 
-def _pack(rgb) -> int:
-    return (int(rgb[0]) << 16) | (int(rgb[1]) << 8) | int(rgb[2])
-
-
-def scene_tables(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Host (numpy) tables for :class:`SceneTables`: height f32, label i32, rgb i32, each [N * M]."""
-    wall = np.array([_pack(ROOM_RGB[t][0]) for t in ROOM_TYPES], dtype=np.int32)
-    floor = np.array([_pack(ROOM_RGB[t][1]) for t in ROOM_TYPES], dtype=np.int32)
-    cats = np.array([_pack(c) for c in CATEGORY_COLORS], dtype=np.int32)
+def pack_scene(scene: Scene) -> np.ndarray:
+    """int32 [N * M] packed cells (row-major): category, instance, colour class, height in cm."""
+    h_cm = np.rint(scene.height * 100).astype(np.int32)
+    if h_cm.max() >= 1 << 9 or scene.instance.max() >= 1 << 10:
+        raise ValueError("scene heights must be below 5.12 m and instance ids below 1024")
     type_of_room = np.array([ROOM_TYPES.index(r.type) for r in scene.rooms] + [0], dtype=np.int32)
-    rtype = type_of_room[scene.room]  # room -1 -> the padding entry
-    rgb = np.where(scene.height == 0, floor[rtype], wall[rtype])
-    rgb = np.where((scene.category == 0) & (scene.height > 0) & (scene.height < CEILING_M), _pack(CLUTTER_RGB), rgb)
-    rgb = np.where(scene.category > 0, cats[scene.category], rgb)
-    rgb = np.where(scene.room < 0, _pack(OUTSIDE_RGB), rgb).astype(np.int32)
-    label = (scene.instance.astype(np.int32) << _LABEL_BITS) | scene.category.astype(np.int32)
-    return scene.height.reshape(-1).astype(np.float32), label.reshape(-1), rgb.reshape(-1)
+    cls = len(CATEGORY_COLORS) + type_of_room[scene.room]  # walls; room -1 -> padding entry
+    cls = np.where((scene.category == 0) & (h_cm > 0) & (h_cm < round(CEILING_M * 100)), _CLUTTER_CLASS, cls)
+    cls = np.where(scene.category > 0, scene.category, cls)
+    cls = np.where(scene.room < 0, _OUTSIDE_CLASS, cls)
+    packed = scene.category | (scene.instance << _INST_SHIFT) | (cls << _CLASS_SHIFT) | (h_cm << _H_SHIFT)
+    return packed.astype(np.int32).reshape(-1)
 
 
-def _unpack_rgb(packed: jax.Array) -> jax.Array:
-    """i32 [...] 0xRRGGBB -> f32 [..., 3]."""
-    shifts = jnp.array([16, 8, 0], dtype=jnp.int32)
-    return ((packed[..., None] >> shifts) & 255).astype(jnp.float32)
-
-
-def render_view(spec: RenderSpec, tables: SceneTables, x: jax.Array, z: jax.Array, yaw: jax.Array) -> Views:
-    """Render one view from world (x, z) (metres, f32 []) at heading ``yaw`` (rad, CCW about +y;
-    yaw 0 looks along -z), camera ``spec.camera_height_m`` above the floor, level."""
-    w, h, s_n = spec.width, spec.height, spec.num_samples
-    f, cam, ceil = spec.focal_px, spec.camera_height_m, CEILING_M
-    n, m = spec.grid_rows, spec.grid_cols
-
-    xc = (jnp.arange(w, dtype=jnp.float32) + 0.5 - w / 2) / f  # [W] tan of column angle
+def _column_samples(spec: RenderSpec, x, z, yaw):
+    """Cells along every column's ray, in order: (row, col) f32 [S, W] and the ray's grid
+    origin (gx0, gz0) and per-depth grid direction (gdx, gdz) [W]."""
+    w, s_half = spec.width, spec.num_steps
+    xc = (jnp.arange(w, dtype=jnp.float32) + 0.5 - w / 2) / spec.focal_px  # [W] tan of column angle
     sin, cos = jnp.sin(yaw), jnp.cos(yaw)
-    dx = -sin + xc * cos  # [W] world x per metre of z-depth
-    dz = -cos - xc * sin
-    d = (jnp.arange(s_n // 2, dtype=jnp.float32)[:, None] + 1.0) * spec.step_m  # [S/2, 1] z-depth
-    gx0, gz0 = (x - X_MIN) / CELL_M, (z - Z_MIN) / CELL_M  # grid coords of the camera
-    gdx, gdz = dx / CELL_M, dz / CELL_M
+    gdx = (-sin + xc * cos) / CELL_M  # [W] grid cols per metre of z-depth
+    gdz = (-cos - xc * sin) / CELL_M
     gdx = jnp.where(jnp.abs(gdx) < 1e-9, 1e-9, gdx)
     gdz = jnp.where(jnp.abs(gdz) < 1e-9, 1e-9, gdz)
-    cur_c = jnp.floor(gx0 + d * gdx)  # [S/2, W] cell of each sample
-    cur_r = jnp.floor(gz0 + d * gdz)
-    # a step crosses at most one x and one z cell boundary; when it crosses both, the cell
-    # between them is inserted before the sample, so the samples visit every cell (exact DDA)
+    gx0, gz0 = (x - X_MIN) / CELL_M, (z - Z_MIN) / CELL_M
+    d = (jnp.arange(s_half, dtype=jnp.float32)[:, None] + 1.0) * spec.step_m  # [S/2, 1]
+    cur_c, cur_r = jnp.floor(gx0 + d * gdx), jnp.floor(gz0 + d * gdz)
+    # a step crosses at most one x and one z boundary; when it crosses both, insert the cell
+    # between them before the sample
     prev_c = jnp.concatenate([jnp.broadcast_to(jnp.floor(gx0), (1, w)), cur_c[:-1]], axis=0)
     prev_r = jnp.concatenate([jnp.broadcast_to(jnp.floor(gz0), (1, w)), cur_r[:-1]], axis=0)
-    tx_cross = (cur_c + (gdx < 0) - gx0) / gdx
-    tz_cross = (cur_r + (gdz < 0) - gz0) / gdz
+    x_first = (cur_c + (gdx < 0) - gx0) / gdx < (cur_r + (gdz < 0) - gz0) / gdz
     both = (cur_c != prev_c) & (cur_r != prev_r)
-    x_first = tx_cross < tz_cross
     mid_c = jnp.where(both & ~x_first, prev_c, cur_c)
     mid_r = jnp.where(both & x_first, prev_r, cur_r)
-    col = jnp.stack([mid_c, cur_c], axis=1).reshape(s_n, w)  # [S, W]
-    row = jnp.stack([mid_r, cur_r], axis=1).reshape(s_n, w)
+    col = jnp.stack([mid_c, cur_c], axis=1).reshape(2 * s_half, w)
+    row = jnp.stack([mid_r, cur_r], axis=1).reshape(2 * s_half, w)
+    return row, col, (gx0, gz0, gdx, gdz)
+
+
+def _records(a: jax.Array, key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """First MAX_RECORDS records of the running max of ``a`` f32 [S, W] along axis 0, merging a
+    record into the previous one when the samples between share its ``key`` i32 [S, W].
+    Returns thresholds f32 [K, W] (+inf unused), first sample index i32 [K, W], count i32 [W]."""
+    s_n, w = a.shape
+    k_idx = jnp.arange(MAX_RECORDS, dtype=jnp.int32)[:, None]
+
+    def body(carry, xs):
+        run, n, prev_key, in_group, rec_a, rec_s = carry
+        a_s, key_s, s = xs
+        is_rec = a_s > run
+        same = in_group & (key_s == prev_key)
+        merge = is_rec & same & (n > 0)
+        new = is_rec & ~merge
+        slot = jnp.clip(jnp.where(new, n, n - 1), 0, MAX_RECORDS - 1)
+        hot = (k_idx == slot) & is_rec
+        rec_a = jnp.where(hot, a_s, rec_a)
+        rec_s = jnp.where(hot & new, s, rec_s)
+        n = jnp.minimum(n + new.astype(jnp.int32), MAX_RECORDS)
+        return (jnp.maximum(run, a_s), n, key_s, is_rec | same, rec_a, rec_s), None
+
+    init = (jnp.full((w,), -jnp.inf, jnp.float32), jnp.zeros((w,), jnp.int32), jnp.full((w,), -1, jnp.int32),
+            jnp.zeros((w,), bool), jnp.full((MAX_RECORDS, w), jnp.inf, jnp.float32),
+            jnp.zeros((MAX_RECORDS, w), jnp.int32))
+    steps = jnp.broadcast_to(jnp.arange(s_n, dtype=jnp.int32)[:, None], (s_n, w))
+    (_, n, _, _, rec_a, rec_s), _ = jax.lax.scan(body, init, (a, key, steps))
+    return rec_a, rec_s, n
+
+
+def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array, yaw: jax.Array) -> Views:
+    """Render one view. packed: i32 [N * M] (pack_scene); camera at world (x, z) (metres,
+    f32 []), ``spec.camera_height_m`` above the floor, level, heading ``yaw`` (rad, f32 [],
+    CCW about +y; yaw 0 looks along -z)."""
+    h, f, cam, ceil = spec.height, spec.focal_px, spec.camera_height_m, CEILING_M
+    n_rows, n_cols = spec.grid_rows, spec.grid_cols
+    row, col, (gx0, gz0, gdx, gdz) = _column_samples(spec, x, z, yaw)
 
     def slab(cell, g0, gd):
         ta, tb = (cell - g0) / gd, (cell + 1.0 - g0) / gd
@@ -162,45 +181,57 @@ def render_view(spec: RenderSpec, tables: SceneTables, x: jax.Array, z: jax.Arra
 
     tx_in, tx_out = slab(col, gx0, gdx)
     tz_in, tz_out = slab(row, gz0, gdz)
-    d_in = jnp.maximum(jnp.maximum(tx_in, tz_in), 0.0)  # [S, W]
+    d_in = jnp.maximum(jnp.maximum(tx_in, tz_in), 0.0)  # [S, W] z-depth entering the cell
     d_out = jnp.minimum(tx_out, tz_out)
-    inside = (col >= 0) & (col < m) & (row >= 0) & (row < n)
-    cell = jnp.where(inside, row.astype(jnp.int32) * m + col.astype(jnp.int32), 0)
-    hgt = jnp.where(inside, tables.height[cell], ceil)
-    lab = jnp.where(inside, tables.label[cell], 0)
-    rgb = jnp.where(inside, tables.rgb[cell], _pack(OUTSIDE_RGB))
+    inside = (col >= 0) & (col < n_cols) & (row >= 0) & (row < n_rows)
+    cell = jnp.where(inside, row.astype(jnp.int32) * n_cols + col.astype(jnp.int32), 0)
+    outside = (round(ceil * 100) << _H_SHIFT) | (_OUTSIDE_CLASS << _CLASS_SHIFT)
+    key = jnp.where(inside, packed[cell], outside)
+    hgt = (key >> _H_SHIFT).astype(jnp.float32) * 0.01
+    a = jnp.where(hgt > 0, (hgt - cam) / jnp.where(hgt < cam, d_out, jnp.maximum(d_in, 1e-4)), -jnp.inf)
+    rec_a, rec_s, n_rec = _records(a, key)  # [K, W]
 
-    a = (hgt - cam) / jnp.where(hgt < cam, d_out, jnp.maximum(d_in, 1e-4))
-    a_max = jax.lax.cummax(a, axis=0)  # [S, W] monotone along the ray
-    first_row = jnp.clip(jnp.ceil(h / 2 - 0.5 - a_max * f), 0, h).astype(jnp.int32)
-    cols = jnp.broadcast_to(jnp.arange(w, dtype=jnp.int32), (s_n, w))
-    counts = jnp.zeros((h + 1, w), jnp.int32).at[first_row, cols].add(1)
-    idx = s_n - jnp.cumsum(counts, axis=0)[:h]  # [H, W] first sample with A >= tan(phi)
-    hit = idx < s_n
-    take = jnp.minimum(idx, s_n - 1)
+    # per record: entry depth, packed cell, shaded colour
+    r_in = jnp.take_along_axis(d_in, rec_s, axis=0)  # [K, W]
+    r_key = jnp.take_along_axis(key, rec_s, axis=0)
+    face_x = jnp.take_along_axis(tx_in > tz_in, rec_s, axis=0)
+    r_h = (r_key >> _H_SHIFT).astype(jnp.float32) * 0.01
+    shade = (1.0 - 0.6 * jnp.clip(r_in / spec.max_depth_m, 0.0, 1.0)) * jnp.where(face_x & (r_h >= cam), 0.8, 1.0)
+    rgb = (jnp.asarray(CLASS_RGB)[(r_key >> _CLASS_SHIFT) & 31] * shade[..., None]).astype(jnp.int32)
+    r_rgb = (rgb[..., 0] << 16) | (rgb[..., 1] << 8) | rgb[..., 2]  # [K, W] 0xRRGGBB
 
-    # per-sample shading: darker with depth; x-facing sides of tall columns darker still
-    face_x = (tx_in > tz_in) & (hgt >= cam)
-    shade = (1.0 - 0.6 * jnp.clip(d_in / spec.max_depth_m, 0.0, 1.0)) * jnp.where(face_x, 0.8, 1.0)
-    shaded = (_unpack_rgb(rgb) * shade[..., None]).astype(jnp.int32)
-    rgb_s = (shaded[..., 0] << 16) | (shaded[..., 1] << 8) | shaded[..., 2]
-
-    def pick(arr):
-        return jnp.take_along_axis(arr, take, axis=0)
-
+    # per pixel: the first record whose threshold reaches tan(phi) (thresholds are sorted)
     t = ((h / 2 - 0.5 - jnp.arange(h, dtype=jnp.float32)) / f)[:, None]  # [H, 1] tan(phi)
-    p_in, p_h = pick(d_in), pick(hgt)
+    n_rec = jnp.minimum(n_rec, MAX_RECORDS)[None, :]
+    hit = jnp.zeros((h, spec.width), bool)
+    p_in = jnp.zeros((h, spec.width), jnp.float32)
+    p_key = jnp.zeros((h, spec.width), jnp.int32)
+    p_rgb = jnp.zeros((h, spec.width), jnp.int32)
+    for k in reversed(range(MAX_RECORDS)):  # the nearest matching record wins
+        m = (rec_a[k][None, :] >= t) & (k < n_rec)
+        hit = hit | m
+        p_in = jnp.where(m, r_in[k][None, :], p_in)
+        p_key = jnp.where(m, r_key[k][None, :], p_key)
+        p_rgb = jnp.where(m, r_rgb[k][None, :], p_rgb)
+    p_h = (p_key >> _H_SHIFT).astype(jnp.float32) * 0.01
+    d_floor = -cam / t  # [H, 1], > 0 looking down
+    d_ceil = (ceil - cam) / t  # [H, 1], > 0 looking up
+    floor = (t < 0) & (~hit | (d_floor < p_in))
+    surface = hit & ~floor
     depth_hit = jnp.where(t < 0, jnp.maximum(p_in, (p_h - cam) / t), p_in)
-    depth_miss = jnp.where(t > 0, (ceil - cam) / t, -cam / t)
-    raw = jnp.where(hit, depth_hit, depth_miss)  # [H, W] unclipped z-depth
+    raw = jnp.where(surface, depth_hit, jnp.where(t < 0, d_floor, d_ceil))  # [H, W]
     seen = raw <= spec.max_depth_m
-    label = jnp.where(hit & seen, pick(lab), 0)
-    ceil_rgb = jnp.asarray(CEILING_RGB, jnp.float32) * (1.0 - 0.6 * jnp.clip(raw / spec.max_depth_m, 0.0, 1.0))[..., None]
-    colour = jnp.where(hit[..., None], _unpack_rgb(pick(rgb_s)), ceil_rgb)
+    label = jnp.where(surface & seen, p_key, 0)
+
+    plane_shade = 1.0 - 0.6 * jnp.clip(jnp.where(t < 0, d_floor, d_ceil) / spec.max_depth_m, 0.0, 1.0)
+    plane_rgb = jnp.where(t[..., None] < 0, jnp.asarray(FLOOR_RGB, jnp.float32),
+                          jnp.asarray(CEILING_RGB, jnp.float32)) * plane_shade[..., None]  # [H, 1, 3]
+    surf_rgb = ((p_rgb[..., None] >> jnp.array([16, 8, 0], jnp.int32)) & 255).astype(jnp.float32)
+    colour = jnp.where(surface[..., None], surf_rgb, plane_rgb)
     colour = jnp.where(seen[..., None], colour, jnp.asarray(FOG_RGB, jnp.float32))
     return Views(
         rgb=colour.astype(jnp.uint8),
         depth=jnp.clip(raw, spec.min_depth_m, spec.max_depth_m).astype(jnp.float32),
-        semantic=label & ((1 << _LABEL_BITS) - 1),
-        instance=label >> _LABEL_BITS,
+        semantic=label & ((1 << _INST_SHIFT) - 1),
+        instance=(label >> _INST_SHIFT) & ((1 << (_CLASS_SHIFT - _INST_SHIFT)) - 1),
     )

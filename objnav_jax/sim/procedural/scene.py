@@ -220,7 +220,7 @@ class _Placer:
         if not self._free(r0, r1, c0, c1):
             return None
         h = (spec or CATEGORY_SPECS[name])[2] if name != "clutter" else CLUTTER[2]
-        h = float(np.float32(h * self.rng.uniform(0.9, 1.1)))
+        h = float(np.float32(round(h * self.rng.uniform(0.9, 1.1), 2)))  # whole centimetres
         cat = 0 if name == "clutter" else CATEGORY_TO_ID["table" if name == "coffee_table" else name]
         inst = 0 if name == "clutter" else len(self.objects) + 1
         self.height[r0:r1, c0:c1] = h
