@@ -1,0 +1,173 @@
+"""Semantic map fusion against the straightforward numpy reference (scripts/reference_fusion.py),
+plus properties (hypothesis), jit / vmap / batched equivalence and retracing."""
+
+from __future__ import annotations
+
+import math
+import sys
+from functools import partial
+from pathlib import Path
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+from reference_fusion import fuse_numpy, synthetic_observation  # noqa: E402
+
+from objnav_jax.config import load_config  # noqa: E402
+from objnav_jax.errors import UserError  # noqa: E402
+from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window  # noqa: E402
+from objnav_jax.maps.geometry import cell_to_pose_xy, pose_to_cell  # noqa: E402
+from objnav_jax.maps.spec import MapSpec  # noqa: E402
+from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, init_map  # noqa: E402
+
+SPEC = MapSpec(rows=240, cols=240, width=64, height=48)
+FUSE = jax.jit(fuse, static_argnums=0)
+
+
+def _batch(spec, n, seed, bad=0.02):
+    rng = np.random.default_rng(seed)
+    return [synthetic_observation(spec, rng, bad) for _ in range(n)]
+
+
+def test_spec_from_config_and_window():
+    spec = MapSpec.from_config(load_config(None, ["sim.width=640", "sim.height=480"]))
+    assert (spec.rows, spec.cols, spec.num_channels, spec.resolution_m) == (600, 600, 20, 0.05)
+    # the 79 deg cone to 5 m fits a circle of 5 / (2 cos^2 39.5 deg) = 4.20 m: 2 * 84 + 2 + 4 cells
+    assert spec.window_shape == (174, 174)
+    assert MapSpec(rows=100, cols=120).window_shape == (100, 120)
+    hash(spec)
+    with pytest.raises(UserError, match="min_depth_m"):
+        MapSpec(min_depth_m=6.0, max_depth_m=5.0)
+
+
+def test_pose_to_cell_convention_and_inverse():
+    spec = MapSpec(rows=600, cols=600)
+    np.testing.assert_allclose(pose_to_cell(spec, jnp.array([0.0, 0.0, 1.0])), [300.0, 300.0])
+    # +x is +col, +y is -row (CONTRACTS.md "Map cells")
+    np.testing.assert_allclose(pose_to_cell(spec, jnp.array([1.0, 0.5, 0.0])), [290.0, 320.0])
+    xy = np.array([[1.23, -0.7], [-2.0, 3.1]], np.float32)
+    cells = pose_to_cell(spec, np.concatenate([xy, np.zeros((2, 1), np.float32)], 1))
+    np.testing.assert_allclose(cell_to_pose_xy(spec, cells), xy, atol=1e-5)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_matches_numpy_reference_over_an_episode(seed):
+    state, grid = init_map(SPEC), np.asarray(init_map(SPEC).grid)
+    for depth, semantic, pose in _batch(SPEC, 6, seed):
+        state = FUSE(SPEC, state, depth, semantic, pose)
+        grid = fuse_numpy(SPEC, grid, depth, semantic, pose)
+        diff = int((np.asarray(state.grid) != grid).sum())
+        assert diff <= 0.001 * max(1, int(grid[EXPLORED].sum())), f"{diff} cells differ"
+    assert grid[OBSTACLE].sum() > 0 and grid[CATEGORY_OFFSET:].sum() > 0  # the scenes exercise them
+
+
+def test_window_equals_full_map_update():
+    state_w = state_f = init_map(SPEC)
+    full = jax.jit(partial(fuse_window, SPEC, shape=(SPEC.rows, SPEC.cols)))
+    for depth, semantic, pose in _batch(SPEC, 4, 3):
+        state_w = FUSE(SPEC, state_w, depth, semantic, pose)
+        state_f = full(state_f, depth, semantic, pose)
+    np.testing.assert_array_equal(state_w.grid, state_f.grid)
+
+
+def _wall(spec, distance, label=0):
+    """A flat wall at z = distance straight ahead (z-depth is constant), the floor below it."""
+    f, cy = spec.focal_px, (spec.height - 1) / 2.0
+    up = (cy - np.arange(spec.height)) / f
+    floor = np.where(up < 0, spec.camera_height_m / np.maximum(-up, 1e-9), np.inf)
+    depth = np.minimum(floor, distance)[:, None].repeat(spec.width, 1)
+    depth = np.clip(depth, spec.min_depth_m, spec.max_depth_m).astype(np.float32)
+    semantic = np.where(depth == distance, label, 0).astype(np.int32)
+    return depth, semantic
+
+
+def test_wall_ahead_lands_where_the_frames_say():
+    # heading pi/2 looks along +y: the wall 2 m ahead is 40 rows above the agent
+    depth, semantic = _wall(SPEC, 2.0, label=5)
+    state = FUSE(SPEC, init_map(SPEC), depth, semantic, np.array([0.0, 0.0, math.pi / 2], np.float32))
+    rows, cols = np.nonzero(np.asarray(state.grid[OBSTACLE]))
+    assert set(rows.tolist()) == {SPEC.rows // 2 - 40}
+    assert cols.min() < SPEC.cols // 2 < cols.max()
+    cat = np.asarray(state.grid[CATEGORY_OFFSET + 5 - 1])
+    assert cat.sum() > 0 and set(np.nonzero(cat)[0].tolist()) == {SPEC.rows // 2 - 40}
+    # free space along the rays in front of the wall, nothing behind it
+    explored = np.asarray(state.grid[EXPLORED])
+    assert explored[SPEC.rows // 2 - 39 : SPEC.rows // 2 - 1, SPEC.cols // 2].all()
+    assert not explored[: SPEC.rows // 2 - 41].any()
+    assert np.asarray(state.grid[CURRENT])[SPEC.rows // 2, SPEC.cols // 2] == 1
+    assert np.asarray(state.grid[VISITED]).sum() == 9
+
+
+def test_max_depth_adds_free_space_but_no_obstacle():
+    depth = np.full((SPEC.height, SPEC.width), SPEC.max_depth_m, np.float32)
+    state = FUSE(SPEC, init_map(SPEC), depth, np.zeros_like(depth, np.int32), np.zeros(3, np.float32))
+    assert int(state.grid[OBSTACLE].sum()) == 0
+    explored = np.asarray(state.grid[EXPLORED])
+    # straight ahead (+x = +col) explored up to 5 m = 100 cells
+    assert explored[SPEC.rows // 2, SPEC.cols // 2 + 1 : SPEC.cols // 2 + 100].all()
+    assert not explored[SPEC.rows // 2, SPEC.cols // 2 + 102 :].any()
+
+
+@pytest.mark.parametrize("bad", [0.0, np.nan, np.inf, -np.inf, 7.5])
+def test_invalid_depth_is_ignored(bad):
+    depth = np.full((SPEC.height, SPEC.width), bad, np.float32)
+    before = init_map(SPEC)
+    after = FUSE(SPEC, before, depth, np.ones_like(depth, np.int32), np.zeros(3, np.float32))
+    changed = np.asarray(after.grid) != np.asarray(before.grid)
+    changed[[CURRENT, VISITED]] = False
+    assert not changed.any()
+
+
+poses = st.tuples(
+    st.floats(-7.0, 7.0), st.floats(-7.0, 7.0), st.floats(-4 * math.pi, 4 * math.pi)
+).map(lambda p: np.array(p, np.float32))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(pose=poses, seed=st.integers(0, 2**31 - 1), bad=st.floats(0.0, 0.5))
+def test_property_explored_and_obstacles_never_shrink(pose, seed, bad):
+    rng = np.random.default_rng(seed)
+    depth = rng.uniform(0.0, SPEC.max_depth_m + 1.0, (SPEC.height, SPEC.width)).astype(np.float32)
+    mask = rng.random(depth.shape) < bad
+    depth[mask] = rng.choice(np.array([0.0, np.nan, np.inf, -1.0], np.float32), int(mask.sum()))
+    semantic = rng.integers(-2, 30, depth.shape).astype(np.int32)
+    state = FUSE(SPEC, init_map(SPEC), *_batch(SPEC, 1, seed % 1000)[0])
+    after = FUSE(SPEC, state, depth, semantic, pose)
+    g0, g1 = np.asarray(state.grid), np.asarray(after.grid)
+    assert g1.dtype == np.uint8 and g1.max() <= 1
+    keep = [c for c in range(SPEC.num_channels) if c != CURRENT]
+    assert (g1[keep] >= g0[keep]).all()
+    assert g1[CURRENT].sum() <= (2 * SPEC.location_radius_cells + 1) ** 2
+    ref = fuse_numpy(SPEC, g0, depth, semantic, pose)
+    assert int((g1 != ref).sum()) <= 0.002 * max(1, int(ref[EXPLORED].sum()))
+
+
+def test_jit_equals_eager_and_vmap_equals_loop():
+    obs = _batch(SPEC, 3, 7)
+    depth, semantic, pose = (np.stack(x) for x in zip(*obs))
+    loop = [FUSE(SPEC, init_map(SPEC), *o) for o in obs]
+    eager = fuse(SPEC, init_map(SPEC), *obs[0])
+    np.testing.assert_array_equal(eager.grid, loop[0].grid)
+    states = jax.vmap(lambda _: init_map(SPEC))(jnp.arange(3))
+    vmapped = jax.jit(jax.vmap(partial(fuse, SPEC)))(states, depth, semantic, pose)
+    batched = batched_fuse(SPEC, jax.vmap(lambda _: init_map(SPEC))(jnp.arange(3)), depth, semantic, pose)
+    for i in range(3):
+        np.testing.assert_array_equal(vmapped.grid[i], loop[i].grid)
+        np.testing.assert_array_equal(batched.grid[i], loop[i].grid)
+
+
+def test_no_retrace_on_second_call():
+    @jax.jit
+    @chex.assert_max_traces(n=1)
+    def traced(state, depth, semantic, pose):
+        return fuse(SPEC, state, depth, semantic, pose)
+
+    (d0, s0, p0), (d1, s1, p1) = _batch(SPEC, 2, 11)
+    state = traced(init_map(SPEC), d0, s0, p0)
+    traced(state, d1, s1, p1).grid.block_until_ready()
