@@ -22,9 +22,10 @@ table, dining table + chairs, desk + chair + bookshelf, ...), plus low uncategor
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy import ndimage
 
 from objnav_jax.categories import CATEGORY_TO_ID
 
@@ -52,6 +53,7 @@ CEILING_M = 2.6  # ceiling and wall height, metres
 OUTER_WALL_CELLS = 4  # 0.2 m
 INNER_WALL_CELLS = 2  # 0.1 m
 DOOR_CELLS = 18  # 0.9 m
+AGENT_RADIUS_M = 0.18  # furniture is removed until an agent of this radius reaches every room
 ROOM_TYPES = ("living_room", "kitchen", "bedroom", "bathroom", "dining_room", "office", "hallway")
 
 # name: (footprint length range along the wall (m), depth range (m), height (m))
@@ -214,10 +216,11 @@ class _Placer:
         body_free = np.all(self.height[r0:r1, c0:c1] == 0) and not self.keep_free[r0:r1, c0:c1].any()
         return bool(body_free and not np.any((blk > 0) & (blk < CEILING_M)))
 
-    def put(self, room: Room, name: str, r0, r1, c0, c1, spec=None) -> SceneObject | None:
+    def put(self, room: Room, name: str, r0, r1, c0, c1, spec=None, margin: int = 2) -> SceneObject | None:
+        """Fill the box if it lies on free floor of ``room`` with ``margin`` cells to other objects."""
         if r0 < room.r0 or c0 < room.c0 or r1 > room.r1 or c1 > room.c1 or r1 <= r0 or c1 <= c0:
             return None
-        if not self._free(r0, r1, c0, c1):
+        if not self._free(r0, r1, c0, c1, margin):
             return None
         h = (spec or CATEGORY_SPECS[name])[2] if name != "clutter" else CLUTTER[2]
         h = float(np.float32(round(h * self.rng.uniform(0.9, 1.1), 2)))  # whole centimetres
@@ -278,7 +281,7 @@ class _Placer:
             else:
                 c0, r0 = anchor.c1 + gap, anchor.r0 + int(self.rng.integers(max(anchor.r1 - anchor.r0 - length, 0) + 1))
                 box = (r0, r0 + length, c0, c0 + depth)
-            obj = self.put(room, name, *box, spec)
+            obj = self.put(room, name, *box, spec, margin=0)
             if obj is not None:
                 return obj
         return None
@@ -341,7 +344,7 @@ class _Placer:
         r = (table.r0 + table.r1) // 2 - cw // 2
         spots += [(r, r + cw, table.c0 - cw - 1, table.c0 - 1), (r, r + cw, table.c1 + 1, table.c1 + cw + 1)]
         for k in self.rng.permutation(len(spots))[:count]:
-            self.put(room, "chair", *spots[k])
+            self.put(room, "chair", *spots[k], margin=0)
 
 
 def _furnish(p: _Placer, room: Room) -> None:
@@ -414,6 +417,21 @@ def _furnish(p: _Placer, room: Room) -> None:
         p.against_wall(room, "clutter", tries=4)
 
 
+def _door_start(rng: np.random.Generator, height: np.ndarray, line: int, lo: int, hi: int) -> int:
+    """First column of a doorway through the wall at rows [line, line + INNER_WALL_CELLS),
+    spanning cols [lo, hi): where the floor on both sides is open for the door width plus
+    a margin (no T-junction with a perpendicular wall), chosen at random."""
+    pad = 4
+    open_both = (height[line - 1, :] == 0) & (height[line + INNER_WALL_CELLS, :] == 0)
+    width = DOOR_CELLS + 2 * pad
+    run = np.convolve(open_both.astype(np.int32), np.ones(width, np.int32), mode="valid")  # run[i]: cols i..i+width
+    starts = np.arange(lo, hi - width + 1)
+    ok = starts[run[starts] == width] + pad if len(starts) else starts
+    if len(ok):
+        return int(rng.choice(ok))
+    return int(rng.integers(lo + pad, max(hi - pad - DOOR_CELLS, lo + pad) + 1))
+
+
 def generate_scene(seed: int) -> Scene:
     """A deterministic apartment for ``seed`` (same seed, same arrays and metadata)."""
     rng = np.random.default_rng(seed)
@@ -446,8 +464,7 @@ def generate_scene(seed: int) -> Scene:
     keep_free = np.zeros((n, n), dtype=bool)
     approach = int(0.7 / CELL_M)
     for axis, line, lo, hi in splits:
-        margin = 6
-        start = int(rng.integers(lo + margin, max(hi - margin - DOOR_CELLS, lo + margin) + 1))
+        start = _door_start(rng, height if axis == 0 else height.T, line, lo, hi)
         if axis == 0:
             height[line : line + INNER_WALL_CELLS, start : start + DOOR_CELLS] = 0.0
             keep_free[line - approach : line + INNER_WALL_CELLS + approach, start - 2 : start + DOOR_CELLS + 2] = True
@@ -458,4 +475,35 @@ def generate_scene(seed: int) -> Scene:
     placer = _Placer(rng, height, category, instance, keep_free)
     for room in rooms:
         _furnish(placer, room)
-    return Scene(height, category, instance, room_map, rooms, tuple(placer.objects), int(seed))
+    objects = _keep_connected(height, category, instance, rooms, keep_free, placer.objects)
+    return Scene(height, category, instance, room_map, rooms, objects, int(seed))
+
+
+def _keep_connected(height, category, instance, rooms, keep_free, objects) -> tuple[SceneObject, ...]:
+    """Remove furniture (latest first, in a room that is cut off) until one component of
+    cells where the agent fits (radius AGENT_RADIUS_M) reaches every room and every doorway
+    approach; then renumber instance ids 1..n in place. Returns the kept objects."""
+    objects = list(objects)
+    yy, xx = np.mgrid[-4:5, -4:5]
+    disc = (np.maximum(np.abs(yy) - 0.5, 0) ** 2 + np.maximum(np.abs(xx) - 0.5, 0) ** 2) * CELL_M**2 < AGENT_RADIUS_M**2
+    while True:
+        trav = ~ndimage.binary_dilation(height > 0.05, structure=disc)
+        labels, _ = ndimage.label(trav)
+        main = np.bincount(labels.ravel())[1:].argmax() + 1
+        cut = [r.index for r in rooms
+               if not (labels[r.r0 : r.r1, r.c0 : r.c1] == main).any()
+               or np.any((labels[r.r0 : r.r1, r.c0 : r.c1] != main) & trav[r.r0 : r.r1, r.c0 : r.c1]
+                         & keep_free[r.r0 : r.r1, r.c0 : r.c1])]
+        victims = [o for o in objects if o.room in cut]
+        if not victims:
+            break
+        o = victims[-1]
+        cells = (slice(o.r0, o.r1), slice(o.c0, o.c1))
+        height[cells], category[cells], instance[cells] = 0.0, 0, 0
+        objects.remove(o)
+    renumbered = []
+    old = instance.copy()
+    for new_id, o in enumerate(objects, start=1):
+        instance[old == o.instance_id] = new_id
+        renumbered.append(replace(o, instance_id=new_id))
+    return tuple(renumbered)
