@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from objnav_jax.errors import UserError
+
+if TYPE_CHECKING:
+    from objnav_jax.config import Config
 
 __all__ = ["MapSpec"]
 
@@ -60,8 +64,8 @@ class MapSpec:
             raise UserError(f"MapSpec: resolution_m {self.resolution_m} must be positive")
 
     @classmethod
-    def from_config(cls, cfg) -> MapSpec:
-        """The spec of ``cfg.map`` and ``cfg.sim`` (an objnav_jax.config.Config)."""
+    def from_config(cls, cfg: Config) -> MapSpec:
+        """The spec of ``cfg.map`` and ``cfg.sim``."""
         m, s = cfg.map, cfg.sim
         return cls(
             rows=m.size_cells,
