@@ -1,0 +1,300 @@
+"""Evaluation runner: episodes -> batched environments + agent -> one record per episode.
+
+``BatchEvaluator(cfg, num_envs, models).run(episodes)`` keeps B slots busy: a slot whose
+episode ends (STOP, ``sim.max_steps``, or an error) is refilled with the next episode at once,
+and the finished episode's record is yielded. ``run_evaluation(cfg, out_dir, resume)`` is the
+single-process job behind ``objnav-jax eval``: progress bar, ``episodes.jsonl`` (one fsynced
+line per episode as it ends), ``summary.json`` / ``summary.md``, ``config.yaml`` and pictures.
+
+Errors: an exception from the environment or the agent during a step fails the episodes of
+the slots it names (an exception attribute ``slots``), else every running episode of the batch;
+each such episode is retried on a fresh environment up to ``eval.max_episode_tries`` attempts
+in all, then recorded with ``failure_reason = "error: <Type>: <message>"``. A UserError (bad
+config, missing model) stops the run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import numpy as np
+
+from objnav_jax.config import Config, dump_config
+from objnav_jax.errors import UserError
+from objnav_jax.eval.metrics import EpisodeMetrics
+from objnav_jax.eval.results import ResultsWriter, episode_key
+from objnav_jax.eval.summary import summarize, write_summary
+from objnav_jax.sim import load_episodes, make_env
+from objnav_jax.sim.types import Episode
+
+__all__ = ["BatchEvaluator", "failure_reason", "run_evaluation"]
+
+
+def failure_reason(success: bool, stop_called: bool, gave_up: bool) -> str | None:
+    """None on success; ``no_path`` when the agent gave up (nothing reachable left to explore),
+    ``stopped_too_far`` for a STOP away from the goal, else ``max_steps``."""
+    if success:
+        return None
+    if gave_up:
+        return "no_path"
+    return "stopped_too_far" if stop_called else "max_steps"
+
+
+@dataclass
+class _Running:
+    episode: Episode
+    index: int  # position in the run's episode list (pictures: the first eval.num_pictures)
+    tries: int
+    metrics: EpisodeMetrics
+    t0: float
+    trajectory: list = field(default_factory=list)
+    poses: list = field(default_factory=list)
+    collisions: int = 0
+    frames: list = field(default_factory=list)
+
+
+def _error_text(err: BaseException) -> str:
+    msg = str(err).splitlines()[0] if str(err) else ""
+    return f"error: {type(err).__name__}: {msg}"[:500]
+
+
+class BatchEvaluator:
+    """Runs episodes on ``num_envs`` slots (default ``cfg.sim.num_envs``) of ``cfg.sim.backend``.
+
+    ``models`` is the ModelClient; when None and the selector needs one, ``build_models(cfg)``
+    is built on first use and closed by :meth:`close`. ``run`` may be called repeatedly; the
+    environment and the compiled agent are reused.
+    """
+
+    def __init__(self, cfg: Config, num_envs: int | None = None, models=None):
+        self.cfg = cfg
+        self.num_envs = int(num_envs or cfg.sim.num_envs)
+        self._models = models
+        self._own_models = False
+        self._env = None
+        self._agent = None
+        self.env_steps = 0  # slot-steps of episodes (actions taken), over all runs
+        self.picture_hook = None  # callable(record, agent, slot, running) for the first episodes
+
+    # ------------------------------------------------------------------ parts
+
+    @property
+    def models(self):
+        if self._models is None and self.cfg.agent.selector in ("value", "lm", "vlm"):
+            from objnav_jax.models import build_models
+
+            self._models = build_models(self.cfg)
+            self._own_models = True
+        return self._models
+
+    def _ensure(self):
+        if self._agent is None:
+            from objnav_jax.agent.loop import BatchAgent
+
+            self._agent = BatchAgent(self.cfg, self.num_envs, self.models)
+        if self._env is None:
+            self._env = make_env(self.cfg, self.num_envs)
+        return self._env, self._agent
+
+    def _drop_env(self) -> None:
+        if self._env is not None:
+            try:
+                self._env.close()
+            except Exception:  # noqa: BLE001 - the env is already broken
+                pass
+        self._env = None
+
+    def model_stats(self) -> dict | None:
+        return self._models.stats() if self._models is not None else None
+
+    def close(self) -> None:
+        self._drop_env()
+        if self._own_models and self._models is not None:
+            self._models.close()
+            self._models = None
+
+    # ------------------------------------------------------------------ records
+
+    def _record(self, run: _Running, log: dict, error: str | None = None) -> dict:
+        ep = run.episode
+        r = run.metrics.result(
+            self.cfg.eval.success_rule, self.cfg.eval.success_distance_m, self.cfg.eval.paper_success_distance_m
+        )
+        success = bool(r["success"]) and error is None
+        reason = error or failure_reason(success, bool(r["stop_called"]), bool(log.get("gave_up")))
+        return {
+            "episode_id": ep.episode_id,
+            "scene_id": ep.scene_id,
+            "object_category": ep.object_category,
+            "success": success,
+            "spl": r["spl"] if error is None else 0.0,
+            "soft_spl": r["soft_spl"] if error is None else 0.0,
+            "distance_to_goal": r["distance_to_goal"],
+            "distance_to_object": r["distance_to_object"],
+            "geodesic_distance": r["start_distance_to_goal"],
+            "dataset_geodesic_distance": ep.geodesic_distance,
+            "num_steps": r["num_steps"],
+            "path_length": r["path_length"],
+            "stop_called": bool(r["stop_called"]),
+            "collisions": run.collisions,
+            "failure_reason": reason,
+            "vlm_calls": int(log.get("vlm_calls", 0)),
+            "vlm_fallbacks": int(log.get("vlm_fallbacks", 0)),
+            "vlm_fallback_reasons": log.get("vlm_fallback_reasons", {}),
+            "vlm_log": log.get("vlm_log", []),
+            "tries": run.tries,
+            "wall_s": round(time.perf_counter() - run.t0, 3),
+            "trajectory": run.trajectory,
+            "distance_to_goal_trace": r["distance_trace"],
+        }
+
+    # ------------------------------------------------------------------ the loop
+
+    def run(self, episodes: Iterable[Episode]) -> Iterator[dict]:
+        """Yield one record per episode, in the order they finish."""
+        queue: deque[tuple[Episode, int, int]] = deque((ep, i, 1) for i, ep in enumerate(episodes))
+        running: list[_Running | None] = [None] * self.num_envs
+        collided = np.zeros(self.num_envs, bool)
+        obs = None
+        while queue or any(r is not None for r in running):
+            env, agent = self._ensure()
+            try:
+                free = [i for i, r in enumerate(running) if r is None]
+                if free and queue:
+                    yield from self._fill(env, agent, running, queue, free)
+                    obs = env.observe()
+                    collided[free] = False
+                if not any(r is not None for r in running):
+                    continue
+                actions = agent.act(obs, collided)
+                step = env.step(actions)
+                obs, collided = step.observation, np.asarray(step.collided, bool).copy()
+                positions = env.agent_positions()
+                d_goal, d_obj = env.distances_to_goal(), env.distances_to_objects()
+            except UserError:
+                raise
+            except Exception as err:  # noqa: BLE001 - one broken episode must not end the run
+                yield from self._fail(running, queue, err)
+                obs = None
+                continue
+            yield from self._advance(agent, running, actions, positions, d_goal, d_obj, collided, obs)
+
+    def _fill(self, env, agent, running, queue, free) -> Iterator[dict]:
+        """Reset free slots with queued episodes; an episode whose reset raises is recorded."""
+        slots, eps = [], []
+        for slot in free:
+            if not queue:
+                break
+            slots.append(slot)
+            eps.append(queue.popleft())
+        try:
+            env.reset_slots(slots, [e for e, _, _ in eps])
+        except UserError as err:
+            # a bad episode (missing scene, start outside): retry the others one by one
+            if len(slots) == 1:
+                yield self._error_record(eps[0], err)
+                return
+            for slot, item in zip(slots, eps):
+                try:
+                    env.reset_slots([slot], [item[0]])
+                except UserError as err1:
+                    yield self._error_record(item, err1)
+                    continue
+                self._start(env, agent, running, slot, item)
+            return
+        for slot, item in zip(slots, eps):
+            self._start(env, agent, running, slot, item)
+
+    def _start(self, env, agent, running, slot, item) -> None:
+        ep, index, tries = item
+        pos = env.agent_positions()[slot]
+        metrics = EpisodeMetrics(self.cfg.sim.max_steps)
+        metrics.reset(pos, float(env.distances_to_goal()[slot]), float(env.distances_to_objects()[slot]))
+        run = _Running(ep, index, tries, metrics, time.perf_counter(), [pos.tolist()])
+        agent.reset_slots([slot], [ep])
+        running[slot] = run
+
+    def _error_record(self, item, err: BaseException) -> dict:
+        ep, index, tries = item
+        m = EpisodeMetrics(self.cfg.sim.max_steps)
+        pos = np.asarray(ep.start_position, np.float64)
+        m.reset(pos, float("inf"), float("inf"))
+        return self._record(_Running(ep, index, tries, m, time.perf_counter(), [pos.tolist()]), {}, _error_text(err))
+
+    def _fail(self, running, queue, err: BaseException) -> Iterator[dict]:
+        named = getattr(err, "slots", None)
+        hit = [i for i, r in enumerate(running) if r is not None and (named is None or i in named)]
+        for i in hit:
+            run = running[i]
+            log = self._agent.release(i) if self._agent is not None else {}
+            running[i] = None
+            if run.tries < self.cfg.eval.max_episode_tries:
+                queue.append((run.episode, run.index, run.tries + 1))
+            else:
+                yield self._record(run, log, _error_text(err))
+        # the environment may be inconsistent now: the other episodes restart on a fresh one
+        for i, run in enumerate(running):
+            if run is not None:
+                self._agent.release(i)
+                running[i] = None
+                queue.appendleft((run.episode, run.index, run.tries))
+        self._drop_env()
+
+    def _advance(self, agent, running, actions, positions, d_goal, d_obj, collided, obs) -> Iterator[dict]:
+        for i, run in enumerate(running):
+            if run is None:
+                continue
+            run.metrics.update(positions[i], float(d_goal[i]), float(d_obj[i]), int(actions[i]))
+            run.trajectory.append(positions[i].tolist())
+            run.collisions += int(collided[i])
+            self.env_steps += 1
+            if self.picture_hook is not None:
+                self.picture_hook.on_step(self, i, run, obs)
+            if run.metrics.done:
+                if self.picture_hook is not None:
+                    self.picture_hook.on_end(self, i, run)
+                record = self._record(run, agent.release(i))
+                running[i] = None
+                yield record
+
+
+def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> dict:
+    """Evaluate ``cfg`` into ``out_dir``; returns the summary. Ctrl-C leaves a valid
+    episodes.jsonl (and a summary of the finished episodes) and re-raises."""
+    from tqdm import tqdm
+
+    from objnav_jax.eval.pictures import PictureHook
+
+    out_dir = Path(out_dir)
+    writer = ResultsWriter(out_dir, resume=resume)
+    dump_config(cfg, out_dir / "config.yaml")
+    todo = [ep for ep in load_episodes(cfg) if episode_key(ep) not in writer.done]
+    evaluator = BatchEvaluator(cfg)
+    evaluator.picture_hook = PictureHook(cfg, out_dir)
+    bar = tqdm(total=len(todo), disable=not cfg.eval.progress, unit="ep", dynamic_ncols=True)
+    t0 = time.perf_counter()
+    try:
+        for record in evaluator.run(todo):
+            writer.write(record)
+            bar.update(1)
+            done = writer.records
+            wall = time.perf_counter() - t0
+            bar.set_postfix(
+                SR=f"{np.mean([r['success'] for r in done]):.2f}",
+                SPL=f"{np.mean([r['spl'] or 0.0 for r in done]):.2f}",
+                steps_s=f"{evaluator.env_steps / max(wall, 1e-9):.0f}",
+            )
+    finally:
+        bar.close()
+        wall = time.perf_counter() - t0
+        summary = summarize(writer.records, cfg, wall_s=wall, model_stats=evaluator.model_stats())
+        summary["run_env_steps"] = evaluator.env_steps
+        summary["run_env_steps_per_s"] = evaluator.env_steps / wall if wall > 0 else None
+        write_summary(out_dir, summary)
+        writer.close()
+        evaluator.close()
+    return summary
