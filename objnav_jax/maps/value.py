@@ -55,6 +55,40 @@ def observed_mask(spec: MapSpec, depth: jnp.ndarray, pose: jnp.ndarray) -> jnp.n
     return lax.dynamic_update_slice(full, seen, (origin[0], origin[1]))
 
 
+def _decayed(value, confidence, keep, mode: ValueMode):
+    """The decay applied to every cell: value (mode "decay") or confidence ("confidence")."""
+    if mode == "decay":
+        return value * keep, confidence
+    if mode == "confidence":
+        return value, confidence * keep
+    raise ValueError(f"update_value: unknown mode {mode!r} (decay, confidence)")
+
+
+def _fuse_window(spec: MapSpec, value, confidence, lead: tuple, origin, seen, angle, score, mode: ValueMode):
+    """Fuse ``score`` into the window at ``origin`` of ``value[lead]`` / ``confidence[lead]``
+    (f32 [..., N, M], already decayed); seen bool [h, w], angle f32 [h, w]. In place when donated."""
+    ok = jnp.isfinite(score)
+    seen = seen & ok
+    score = jnp.where(ok, score, 0.0).astype(jnp.float32)
+    start = (*lead, origin[0], origin[1])
+    size = (1,) * len(lead) + spec.window_shape
+    v0 = lax.dynamic_slice(value, start, size).reshape(spec.window_shape)
+    c0 = lax.dynamic_slice(confidence, start, size).reshape(spec.window_shape)
+    if mode == "decay":
+        v1, c1 = jnp.where(seen, v0 + score, v0), jnp.where(seen, 1.0, c0)
+    else:
+        half_fov = math.radians(spec.hfov_deg) / 2.0
+        weight = jnp.cos(jnp.clip(angle / half_fov, -1.0, 1.0) * (math.pi / 2.0)) ** 2
+        weight = jnp.where(seen, weight, 0.0)
+        total = c0 + weight
+        safe = jnp.where(total > 0.0, total, 1.0)
+        v1 = jnp.where(total > 0.0, (c0 * v0 + weight * score) / safe, v0)
+        c1 = jnp.where(total > 0.0, (c0 * c0 + weight * weight) / safe, c0)
+    value = lax.dynamic_update_slice(value, v1.reshape(size), start)
+    confidence = lax.dynamic_update_slice(confidence, c1.reshape(size), start)
+    return value, confidence
+
+
 def update_value(
     spec: MapSpec,
     state: MapState,
@@ -68,33 +102,11 @@ def update_value(
 
     score f32 [] (cos_sim(T_image, T_target)), depth f32 [H, W] (m), pose f32 [3], decay f32 []
     (d in [0, 1]); ``mode`` is static. Returns the state with new ``value`` and ``confidence``."""
-    score = jnp.asarray(score, jnp.float32)
     keep = 1.0 - jnp.asarray(decay, jnp.float32)
-    origin, seen, angle = observed_cone(spec, depth, pose)
-    seen = seen & jnp.isfinite(score)
-    score = jnp.where(jnp.isfinite(score), score, 0.0)
-    start = (origin[0], origin[1])
-    shape = spec.window_shape
-    if mode == "decay":
-        value = state.value * keep
-        window = lax.dynamic_slice(value, start, shape)
-        value = lax.dynamic_update_slice(value, jnp.where(seen, window + score, window), start)
-        conf = lax.dynamic_slice(state.confidence, start, shape)
-        confidence = lax.dynamic_update_slice(state.confidence, jnp.where(seen, 1.0, conf), start)
-        return state._replace(value=value, confidence=confidence)
-    if mode != "confidence":
-        raise ValueError(f"update_value: unknown mode {mode!r} (decay, confidence)")
-    confidence = state.confidence * keep
-    half_fov = math.radians(spec.hfov_deg) / 2.0
-    weight = jnp.where(seen, jnp.cos(jnp.clip(angle / half_fov, -1.0, 1.0) * (math.pi / 2.0)) ** 2, 0.0)
-    c0 = lax.dynamic_slice(confidence, start, shape)
-    v0 = lax.dynamic_slice(state.value, start, shape)
-    total = c0 + weight
-    safe = jnp.where(total > 0.0, total, 1.0)
-    v1 = jnp.where(total > 0.0, (c0 * v0 + weight * score) / safe, v0)
-    c1 = jnp.where(total > 0.0, (c0 * c0 + weight * weight) / safe, c0)
-    value = lax.dynamic_update_slice(state.value, v1, start)
-    confidence = lax.dynamic_update_slice(confidence, c1, start)
+    value, confidence = _decayed(state.value, state.confidence, keep, mode)
+    origin, seen, angle = observed_cone(spec, depth, jnp.asarray(pose, jnp.float32))
+    score = jnp.asarray(score, jnp.float32)
+    value, confidence = _fuse_window(spec, value, confidence, (), origin, seen, angle, score, mode)
     return state._replace(value=value, confidence=confidence)
 
 
@@ -103,6 +115,15 @@ def batched_update_value(
     spec: MapSpec, states: MapState, score, depth, pose, decay, mode: ValueMode = "decay"
 ) -> MapState:
     """:func:`update_value` over a batch: states [B, ...], score f32 [B], depth f32 [B, H, W],
-    pose f32 [B, 3], decay f32 [] or [B]. Jitted (``mode`` static); ``states`` is donated."""
-    decay = jnp.broadcast_to(jnp.asarray(decay, jnp.float32), score.shape)
-    return jax.vmap(partial(update_value, spec, mode=mode))(states, score, depth, pose, decay)
+    pose f32 [B, 3], decay f32 [] or [B]. One jitted call (``mode`` static): the decay over the
+    whole batch, then a ``fori_loop`` of in-place window updates; ``states`` is donated."""
+    score = jnp.asarray(score, jnp.float32)
+    keep = 1.0 - jnp.broadcast_to(jnp.asarray(decay, jnp.float32), score.shape)[:, None, None]
+    value, confidence = _decayed(states.value, states.confidence, keep, mode)
+
+    def body(i, maps):
+        origin, seen, angle = observed_cone(spec, depth[i], pose[i])
+        return _fuse_window(spec, *maps, (i,), origin, seen, angle, score[i], mode)
+
+    value, confidence = lax.fori_loop(0, score.shape[0], body, (value, confidence))
+    return states._replace(value=value, confidence=confidence)
