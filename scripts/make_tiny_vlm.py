@@ -1,7 +1,7 @@
 """Build a tiny random-weight LLaVA for offline tests and benchmarks: ``make_tiny_vlm.py OUT_DIR``.
 
-A CLIP vision tower (1 layer, 32 px images, 8 px patches -> 16 image tokens per image), a Llama
-text model (2 layers, hidden 64) and a byte-level BPE tokenizer trained on the spot on the
+A CLIP vision tower (1 layer, hidden 32, 32 px images, 8 px patches -> 16 image tokens per
+image), a Llama text model (2 layers, hidden 32) and a byte-level BPE tokenizer trained on the spot on the
 prompts and a few sentences, with ``<image>`` as a special token, and a LLaVA-1.5 style chat
 template. Saved with ``save_pretrained`` as a model folder that ``AutoProcessor`` and
 ``AutoModelForImageTextToText`` load like ``llava-hf/llava-1.5-7b-hf``. Its replies are
@@ -92,8 +92,8 @@ def build_tiny_vlm(out_dir: str | Path, seed: int = 0, image_size: int = 32, pat
             image_size=image_size, patch_size=patch_size, projection_dim=32,
         ),
         text_config=LlamaConfig(
-            vocab_size=len(tokenizer), hidden_size=64, intermediate_size=128, num_hidden_layers=2,
-            num_attention_heads=4, num_key_value_heads=2, max_position_embeddings=4096,
+            vocab_size=len(tokenizer), hidden_size=32, intermediate_size=64, num_hidden_layers=2,
+            num_attention_heads=2, num_key_value_heads=1, max_position_embeddings=4096,
             bos_token_id=ids["<s>"], eos_token_id=ids["</s>"], pad_token_id=ids["<pad>"],
         ),
         image_token_index=ids[IMAGE_TOKEN],
