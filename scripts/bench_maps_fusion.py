@@ -4,7 +4,7 @@ SemExp-style reference, on the same room-like 640x480 observations and 600x600x2
 Implementations are interleaved within each repeat (the machine is shared and noisy); the
 figures are medians of env-steps per second. Also measured, at the first batch size: our
 update window vs the full map, the three scatter flavours, and vmap vs a Python loop over
-single-env calls.
+single-env calls; and the value-map update, ``batched_update_value`` vs ``vmap``.
 
     .venv/bin/python scripts/bench_maps_fusion.py --json bench_fusion.json
 """
@@ -28,8 +28,9 @@ from reference_fusion import TorchSemExpFusion, fuse_numpy, synthetic_observatio
 from objnav_jax.maps.fusion import batched_fuse, fuse, merge_window, window_update  # noqa: E402
 from objnav_jax.maps.spec import MapSpec  # noqa: E402
 from objnav_jax.maps.state import init_map  # noqa: E402
+from objnav_jax.maps.value import batched_update_value, update_value  # noqa: E402
 
-__all__ = ["bench_fusion"]
+__all__ = ["bench_fusion", "bench_value"]
 
 SPEC = MapSpec(rows=600, cols=600, num_channels=20, width=640, height=480)
 
@@ -140,14 +141,51 @@ def bench_fusion(batch_sizes=(1, 8, 32), repeats: int = 5, seed: int = 0, spec: 
     return out
 
 
+def bench_value(batch_sizes=(1, 8, 32), repeats: int = 5, seed: int = 0, spec: MapSpec = SPEC) -> dict:
+    """Env-steps/s of ``batched_update_value`` (decay mode) vs ``jax.vmap(update_value)``."""
+    out: dict = {"batches": {}}
+    vmapped = jax.jit(jax.vmap(partial(update_value, spec)), donate_argnums=0)
+    for batch in batch_sizes:
+        depth, _, pose = _inputs(spec, batch, seed + batch)
+        d, p = jnp.asarray(depth), jnp.asarray(pose)
+        score = jnp.linspace(0.1, 0.9, batch, dtype=jnp.float32)
+        decay = jnp.full((batch,), 0.1, jnp.float32)
+        box = {"ours": _init_batch(spec, batch), "vmap": _init_batch(spec, batch)}
+
+        def ours():
+            box["ours"] = batched_update_value(spec, box["ours"], score, d, p, decay)
+            box["ours"].value.block_until_ready()
+
+        def vmap():
+            box["vmap"] = vmapped(box["vmap"], score, d, p, decay)
+            box["vmap"].value.block_until_ready()
+
+        impls = {"ours": ours, "vmap": vmap}
+        for fn in impls.values():
+            fn()
+        times = {name: [] for name in impls}
+        for _ in range(repeats):
+            for name, fn in impls.items():
+                times[name].append(_timed(fn))
+        rates = {name: batch / float(np.median(t)) for name, t in times.items()}
+        out["batches"][str(batch)] = {
+            "env_steps_per_s": {k: round(v, 2) for k, v in rates.items()},
+            "ours_over_vmap": round(rates["ours"] / rates["vmap"], 2),
+        }
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 8, 32])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=str, default="", help="write the result here")
+    ap.add_argument("--no-value", action="store_true", help="skip the value-map update benchmark")
     args = ap.parse_args(argv)
     result = bench_fusion(tuple(args.batch_sizes), args.repeats, args.seed)
+    if not args.no_value:
+        result["value_update"] = bench_value(tuple(args.batch_sizes), args.repeats, args.seed)
     text = json.dumps(result, indent=2)
     print(text)
     if args.json:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from functools import partial
 from pathlib import Path
 
 import chex
@@ -99,12 +100,15 @@ def test_batched_equals_loop_and_no_retrace():
     obs = [synthetic_observation(SPEC, rng) for _ in range(3)]
     depth, _, pose = (np.stack(x) for x in zip(*obs))
     score = np.array([0.2, 0.5, 0.9], np.float32)
-    states = jax.vmap(lambda _: init_map(SPEC))(jnp.arange(3))
-    batched = batched_update_value(SPEC, states, score, depth, pose, 0.1, "confidence")
-    for i in range(3):
-        one = update_value(SPEC, init_map(SPEC), score[i], depth[i], pose[i], 0.1, "confidence")
-        np.testing.assert_allclose(batched.value[i], one.value, atol=1e-5)
-        np.testing.assert_allclose(batched.confidence[i], one.confidence, atol=1e-5)
+    for mode in ("decay", "confidence"):
+        states = jax.vmap(lambda _: init_map(SPEC))(jnp.arange(3))
+        batched = batched_update_value(SPEC, states, score, depth, pose, 0.1, mode)
+        single = jax.jit(partial(update_value, SPEC, mode=mode))
+        for i in range(3):
+            one = single(init_map(SPEC), score[i], depth[i], pose[i], 0.1)
+            assert float(one.value.max()) > 0
+            np.testing.assert_allclose(batched.value[i], one.value, atol=1e-5)
+            np.testing.assert_allclose(batched.confidence[i], one.confidence, atol=1e-5)
 
     @jax.jit
     @chex.assert_max_traces(n=1)
