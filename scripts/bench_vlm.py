@@ -30,8 +30,8 @@ sys.path.insert(0, str(REPO))
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 
-from objnav_jax.categories import CATEGORIES  # noqa: E402
-from objnav_jax.models import GroundTruthCaptioner, ModelServer, load_prompts, load_target_descriptions  # noqa: E402
+from objnav_jax.categories import CATEGORIES
+from objnav_jax.models import GroundTruthCaptioner, ModelServer, load_prompts, load_target_descriptions
 
 
 def _requests(n: int, seed: int = 0) -> list[tuple]:
@@ -81,7 +81,11 @@ def _run(vlm, prompt: str, requests: list[tuple], batch: int, callers: int, max_
             t.join()
         wall = time.perf_counter() - t0
         st = models.stats()["select_frontier"]
-    return {"rps": len(requests) / wall, "mean_batch_size": st["mean_batch_size"], "model_time_s": st["model_time_s"]}
+    return {
+        "rps": len(requests) / wall,
+        "mean_batch_size": st["mean_batch_size"],
+        "model_time_s": st["model_time_s"],
+    }
 
 
 def main() -> None:
@@ -95,7 +99,9 @@ def main() -> None:
     parser.add_argument("--max-wait-ms", type=float, default=20.0)
     parser.add_argument("--device", default="cpu")
     # one intra-op thread by default: on a small shared CPU, more threads mostly wait for each other
-    parser.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads (0: torch's default)")
+    parser.add_argument(
+        "--torch-threads", type=int, default=1, help="torch intra-op threads (0: torch's default)"
+    )
     parser.add_argument("--json", default="", help="write the results here")
     args = parser.parse_args()
 
@@ -115,7 +121,9 @@ def main() -> None:
     vlm = TransformersVlm(model_dir, device=args.device, max_new_tokens=args.max_new_tokens)
     prompt = load_prompts(REPO / "configs/prompts.yaml").select_frontier
     requests = _requests(args.requests)
-    configs = {"one_at_a_time": (1, 1)} | {f"batch_{b}": (int(b), args.callers) for b in args.batch_sizes.split(",")}
+    configs = {"one_at_a_time": (1, 1)} | {
+        f"batch_{b}": (int(b), args.callers) for b in args.batch_sizes.split(",")
+    }
     _run(vlm, prompt, requests[:8], 8, 8, args.max_wait_ms)  # warm-up
     runs: dict[str, list[dict]] = {name: [] for name in configs}
     names = list(configs)

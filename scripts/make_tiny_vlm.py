@@ -31,7 +31,10 @@ def _corpus() -> list[str]:
     repo = Path(__file__).resolve().parents[1]
     lines = (repo / "configs" / "prompts.yaml").read_text().splitlines()
     lines += (repo / "configs" / "target_descriptions.yaml").read_text().splitlines()
-    lines += [f"Selected Point: ({x}, {y}) Reason: the {c} is near." for x, y, c in zip(range(0, 640, 7), range(3, 480, 5), CATEGORIES * 8)]
+    lines += [
+        f"Selected Point: ({x}, {y}) Reason: the {c} is near."
+        for x, y, c in zip(range(0, 640, 7), range(3, 480, 5), CATEGORIES * 8)
+    ]
     lines += ["USER: ASSISTANT: A robot observes a room with a bed, a sofa and a table. 0123456789"]
     return lines
 
@@ -88,13 +91,25 @@ def build_tiny_vlm(out_dir: str | Path, seed: int = 0, image_size: int = 32, pat
     ids = {t: tokenizer.convert_tokens_to_ids(t) for t in SPECIAL}
     config = LlavaConfig(
         vision_config=CLIPVisionConfig(
-            hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2,
-            image_size=image_size, patch_size=patch_size, projection_dim=32,
+            hidden_size=32,
+            intermediate_size=64,
+            num_hidden_layers=1,
+            num_attention_heads=2,
+            image_size=image_size,
+            patch_size=patch_size,
+            projection_dim=32,
         ),
         text_config=LlamaConfig(
-            vocab_size=len(tokenizer), hidden_size=32, intermediate_size=64, num_hidden_layers=2,
-            num_attention_heads=2, num_key_value_heads=1, max_position_embeddings=4096,
-            bos_token_id=ids["<s>"], eos_token_id=ids["</s>"], pad_token_id=ids["<pad>"],
+            vocab_size=len(tokenizer),
+            hidden_size=32,
+            intermediate_size=64,
+            num_hidden_layers=2,
+            num_attention_heads=2,
+            num_key_value_heads=1,
+            max_position_embeddings=4096,
+            bos_token_id=ids["<s>"],
+            eos_token_id=ids["</s>"],
+            pad_token_id=ids["<pad>"],
         ),
         image_token_index=ids[IMAGE_TOKEN],
         image_seq_length=(image_size // patch_size) ** 2,

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import asyncio
 import functools
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import ray
@@ -52,7 +53,7 @@ class ModelActor:
         await self._run("close")
 
 
-def create_model_actor(cfg: Any, **options: Any) -> "ray.actor.ActorHandle":
+def create_model_actor(cfg: Any, **options: Any) -> ray.actor.ActorHandle:
     """Start the model actor for ``cfg`` (objnav_jax.config.Config); ``options`` go to
     ``.options()`` (e.g. ``name=``). The caller owns the handle (``ray.kill`` it when done)."""
     actor = ray.remote(ModelActor).options(
@@ -67,7 +68,7 @@ def create_model_actor(cfg: Any, **options: Any) -> "ray.actor.ActorHandle":
 class RayModelClient:
     """A ModelClient whose calls go to a ``ModelActor`` handle (blocking ``ray.get``)."""
 
-    def __init__(self, handle: "ray.actor.ActorHandle"):
+    def __init__(self, handle: ray.actor.ActorHandle):
         self._handle = handle
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
@@ -89,8 +90,12 @@ class RayModelClient:
         targets: Sequence[str] | None = None,
     ) -> list[str | None]:
         ref = self._handle.select_frontier.remote(
-            list(semantic_images), list(value_images), [list(p) for p in points], list(semantic_infos),
-            prompt, None if targets is None else list(targets),
+            list(semantic_images),
+            list(value_images),
+            [list(p) for p in points],
+            list(semantic_infos),
+            prompt,
+            None if targets is None else list(targets),
         )
         return ray.get(ref)
 

@@ -8,7 +8,7 @@ bed, a nightstand and a wardrobe." The same frames always give the same sentence
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -16,8 +16,9 @@ import os
 import threading
 import urllib.error
 import urllib.request
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +41,7 @@ def _reply_text(body: dict) -> str:
     if isinstance(content, list):  # some servers answer with content parts
         content = "".join(p.get("text", "") for p in content if isinstance(p, dict))
     if not isinstance(content, str):
-        raise ValueError("message.content is not text")
+        raise TypeError("message.content is not text")
     return content
 
 
@@ -70,7 +71,7 @@ class OpenAiVlm:
         self.last_error = ""
 
     @classmethod
-    def from_config(cls, vlm_cfg: Any) -> "OpenAiVlm":
+    def from_config(cls, vlm_cfg: Any) -> OpenAiVlm:
         """From ``objnav_jax.config.VlmConfig`` (the key is read from ``vlm.api_key_env``)."""
         return cls(
             vlm_cfg.base_url,

@@ -7,9 +7,9 @@ import hashlib
 import os
 import string
 import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
 
 import yaml
 
@@ -83,7 +83,9 @@ def load_prompts(path: str | Path) -> Prompts:
         except ValueError as err:
             raise UserError(f"{path}: {key}: {err}") from None
         if unknown:
-            raise UserError(f"{path}: {key} uses unknown placeholder(s) {sorted(unknown)} (allowed: {sorted(allowed)})")
+            raise UserError(
+                f"{path}: {key} uses unknown placeholder(s) {sorted(unknown)} (allowed: {sorted(allowed)})"
+            )
     return Prompts(**{k: raw[k].strip() for k in PLACEHOLDERS})
 
 

@@ -13,10 +13,11 @@ import collections
 import functools
 import threading
 import time
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future
 from concurrent.futures import wait as wait_futures
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any, Self
 
 import numpy as np
 
@@ -148,8 +149,11 @@ class ModelServer:
             raise UserError(f"no target description for unknown categories {missing}")
         if self._target_cache is None:
             return [self._offline_targets[c] for c in categories]
-        requests = lambda cats: [VlmRequest(fill(prompt, target=display_name(c))) for c in cats]
-        generate = lambda cats: self._call("describe_target", requests(cats), on_timeout=None, count=False)
+
+        def generate(cats: list[str]) -> list[str | None]:
+            requests = [VlmRequest(fill(prompt, target=display_name(c))) for c in cats]
+            return self._call("describe_target", requests, on_timeout=None, count=False)
+
         return self._target_cache.get(list(categories), prompt, generate)
 
     def select_frontier(
@@ -188,7 +192,7 @@ class ModelServer:
             self._cond.notify_all()
         self._thread.join()
 
-    def __enter__(self) -> "ModelServer":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -240,7 +244,8 @@ class ModelServer:
                 ready = [
                     k
                     for k, q in self._pending.items()
-                    if q and (self._closed or len(q) >= self._caps[k] or now - q[0].enqueued >= self._max_wait_s)
+                    if q
+                    and (self._closed or len(q) >= self._caps[k] or now - q[0].enqueued >= self._max_wait_s)
                 ]
                 if ready:
                     kind = min(ready, key=lambda k: self._pending[k][0].enqueued)
@@ -266,7 +271,7 @@ class ModelServer:
                 if len(results) != len(batch):
                     raise RuntimeError(f"{kind}: backend returned {len(results)} results for {len(batch)}")
                 error = None
-            except Exception as err:  # handed to the callers, who re-raise it
+            except Exception as err:  # noqa: BLE001 - handed to the callers, who re-raise it
                 error = err
             elapsed = time.monotonic() - start
             with self._cond:

@@ -10,7 +10,8 @@ take one image per turn. Decoding is greedy, so runs repeat.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -75,7 +76,7 @@ class TransformersVlm:
         self.pad_token_id = tokenizer.pad_token_id
 
     @classmethod
-    def from_config(cls, vlm_cfg: Any) -> "TransformersVlm":
+    def from_config(cls, vlm_cfg: Any) -> TransformersVlm:
         """From ``objnav_jax.config.VlmConfig``."""
         return cls(vlm_cfg.model, vlm_cfg.dtype, vlm_cfg.device, vlm_cfg.max_new_tokens)
 

@@ -18,7 +18,12 @@ def test_matches_sentence_transformers_reference(embedder):
 
 
 def test_padding_and_chunking_do_not_change_embeddings(embedder):
-    texts = ["a bed", "A robot observes a bedroom-like scene with a bed, a nightstand and a wardrobe.", "", "sofa"]
+    texts = [
+        "a bed",
+        "A robot observes a bedroom-like scene with a bed, a nightstand and a wardrobe.",
+        "",
+        "sofa",
+    ]
     alone = np.stack([embedder.embed([t])[0] for t in texts])
     old = embedder.max_batch_size
     try:
@@ -47,11 +52,16 @@ def test_caption_lists_categories_by_pixel_share_with_room():
     sem[:, 5:7, :3] = CATEGORY_TO_ID["bed"]
     sem[0, 9, 9] = CATEGORY_TO_ID["chair"]  # 1 pixel of 500: exactly the default min share
     assert describe_labels(sem) == "A robot observes a bedroom-like scene with a wardrobe, a bed and a chair."
-    assert describe_labels(sem, min_share=0.01) == "A robot observes a bedroom-like scene with a wardrobe and a bed."
+    assert (
+        describe_labels(sem, min_share=0.01)
+        == "A robot observes a bedroom-like scene with a wardrobe and a bed."
+    )
     sem2 = np.zeros((1, 10, 10), np.int32)
     sem2[0, :3] = CATEGORY_TO_ID["tv_monitor"]
     sem2[0, 3:4] = CATEGORY_TO_ID["toilet"]
-    assert describe_labels(sem2) == "A robot observes a living-room-like scene with a tv monitor and a toilet."
+    assert (
+        describe_labels(sem2) == "A robot observes a living-room-like scene with a tv monitor and a toilet."
+    )
     assert describe_labels(np.zeros((2, 4, 4), np.int32)).endswith("no recognisable objects.")
 
 

@@ -7,8 +7,8 @@ import re
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import ClassVar
 
-import numpy as np
 import pytest
 from PIL import Image
 
@@ -24,7 +24,7 @@ class _ChatHandler(BaseHTTPRequestHandler):
     many images of which sizes it got. ``FAIL`` in the prompt: HTTP 500; ``SLOW``: sleeps;
     ``HUGE``: a reply larger than the client's bound."""
 
-    seen: list = []
+    seen: ClassVar[list] = []
 
     def log_message(self, *args):
         pass
@@ -46,14 +46,22 @@ class _ChatHandler(BaseHTTPRequestHandler):
         if "SLOW" in text:
             time.sleep(1.5)
         points = re.findall(r"\((\d+), (\d+)\)", text.split("points:", 1)[-1])
-        answer = f"Selected Point: ({points[-1][0]}, {points[-1][1]}) Reason: images {sizes}" if points else "ok"
+        answer = (
+            f"Selected Point: ({points[-1][0]}, {points[-1][1]}) Reason: images {sizes}" if points else "ok"
+        )
         if "HUGE" in text:
             answer = "x" * 5000
-        out = json.dumps({
-            "id": "chatcmpl-1", "object": "chat.completion", "model": body["model"],
-            "choices": [{"index": 0, "message": {"role": "assistant", "content": answer}, "finish_reason": "stop"}],
-            "usage": {"prompt_tokens": 1, "completion_tokens": 1, "total_tokens": 2},
-        }).encode()
+        out = json.dumps(
+            {
+                "id": "chatcmpl-1",
+                "object": "chat.completion",
+                "model": body["model"],
+                "choices": [
+                    {"index": 0, "message": {"role": "assistant", "content": answer}, "finish_reason": "stop"}
+                ],
+                "usage": {"prompt_tokens": 1, "completion_tokens": 1, "total_tokens": 2},
+            }
+        ).encode()
         try:
             self.send_response(200)
             self.send_header("Content-Type", "application/json")
@@ -80,25 +88,46 @@ def test_select_frontier_round_trip(chat_server, map_images, tmp_path, monkeypat
     url, seen = chat_server
     sem, val, points = map_images
     monkeypatch.setenv("TEST_VLM_KEY", "sk-test")
-    cfg = load_config(None, ["vlm.backend=openai", f"vlm.base_url={url}", "vlm.api_model=llava-1.5",
-                             "vlm.api_key_env=TEST_VLM_KEY", f"vlm.cache_dir={tmp_path}", "vlm.max_wait_ms=1"])
+    cfg = load_config(
+        None,
+        [
+            "vlm.backend=openai",
+            f"vlm.base_url={url}",
+            "vlm.api_model=llava-1.5",
+            "vlm.api_key_env=TEST_VLM_KEY",
+            f"vlm.cache_dir={tmp_path}",
+            "vlm.max_wait_ms=1",
+        ],
+    )
     with build_models(cfg) as models:
-        replies = models.select_frontier([sem, sem], [val, val[:32]], [points, points[:2]], ["red: bed"] * 2,
-                                         PROMPTS.select_frontier, ["bed", "sofa"])
+        replies = models.select_frontier(
+            [sem, sem],
+            [val, val[:32]],
+            [points, points[:2]],
+            ["red: bed"] * 2,
+            PROMPTS.select_frontier,
+            ["bed", "sofa"],
+        )
         stats = models.stats()
     assert [parse_selected_point(r, p, 1.0).index for r, p in zip(replies, [points, points[:2]])] == [2, 1]
     assert "images [(64, 64), (64, 64)]" in replies[0] and "images [(64, 64), (64, 32)]" in replies[1]
     assert len(seen) == 2 and stats["select_frontier"]["requests"] == 2
     path, auth, body = seen[0]
     assert path == "/v1/chat/completions" and auth == "Bearer sk-test"
-    assert body["model"] == "llava-1.5" and body["temperature"] == 0.0 and body["max_tokens"] == cfg.vlm.max_new_tokens
+    assert (
+        body["model"] == "llava-1.5"
+        and body["temperature"] == 0.0
+        and body["max_tokens"] == cfg.vlm.max_new_tokens
+    )
     assert [p["type"] for p in body["messages"][0]["content"]] == ["image_url", "image_url", "text"]
 
 
 def test_failures_are_none_and_counted(chat_server):
     url, _ = chat_server
     vlm = OpenAiVlm(url, "m", timeout_s=0.5, max_reply_bytes=1000)
-    replies = vlm.generate([VlmRequest("FAIL"), VlmRequest("SLOW"), VlmRequest("HUGE"), VlmRequest("points: [(3, 4)]")])
+    replies = vlm.generate(
+        [VlmRequest("FAIL"), VlmRequest("SLOW"), VlmRequest("HUGE"), VlmRequest("points: [(3, 4)]")]
+    )
     assert replies[:3] == [None, None, None] and replies[3].startswith("Selected Point: (3, 4)")
     assert vlm.errors == 3
     assert parse_selected_point(replies[0], [(3, 4)], 1.0).reason == "no_reply"
@@ -107,8 +136,16 @@ def test_failures_are_none_and_counted(chat_server):
 
 def test_target_descriptions_come_from_the_server_and_are_cached(chat_server, tmp_path):
     url, seen = chat_server
-    cfg = load_config(None, ["vlm.backend=openai", f"vlm.base_url={url}", "vlm.api_model=m",
-                             f"vlm.cache_dir={tmp_path}", "vlm.max_wait_ms=1"])
+    cfg = load_config(
+        None,
+        [
+            "vlm.backend=openai",
+            f"vlm.base_url={url}",
+            "vlm.api_model=m",
+            f"vlm.cache_dir={tmp_path}",
+            "vlm.max_wait_ms=1",
+        ],
+    )
     for _ in range(2):
         with build_models(cfg) as models:
             assert models.describe_target(["plant"], PROMPTS.describe_target) == ["ok"]

@@ -12,13 +12,21 @@ CASES = [
     ("Selected Point: (120, 45) Reason: the value map is brightest there.", 0, "ok"),
     ("Selected Point:(30,200)Reason:near the bedroom", 1, "ok"),
     ("Selected Point :  ( 300 ,  310 )  Reason : open corridor", 2, "ok"),
-    ("Reason: the sofa suggests a living room nearby. Selected Point: (31, 198)", 1, "ok"),  # reordered, snapped
+    (
+        "Reason: the sofa suggests a living room nearby. Selected Point: (31, 198)",
+        1,
+        "ok",
+    ),  # reordered, snapped
     ("Selected Point: 120, 45 Reason: high value", 0, "ok"),  # no parentheses
     ("Selected Point: (120, 45 Reason: high value", 0, "ok"),  # missing closing parenthesis
     ("Selected Point: [299.6, 309.2]\nReason: ...", 2, "ok"),  # brackets, decimals
     ("selected_point = {x: 30, y: 200}", 1, "ok"),
     ("Selected Point: x=118 y=50", 0, "ok"),
-    ("**Selected Point:** (30, 200)\n**Reason:** the bed is close to (120, 45).", 1, "ok"),  # markdown, several
+    (
+        "**Selected Point:** (30, 200)\n**Reason:** the bed is close to (120, 45).",
+        1,
+        "ok",
+    ),  # markdown, several
     ("Selected Point: (30, 200) or (120, 45), both are good.", 1, "ok"),  # several points: the first
     ("I would go to (300, 310) because the kitchen is there.", 2, "ok"),  # no label: first pair
     ("Selected Point：（１２０，４５） 理由：価値が高い", 0, "ok"),  # full-width, non-ASCII

@@ -47,11 +47,19 @@ def test_offline_calls_give_the_component_results(embedder):
     with _server(embedder, max_wait_ms=1) as models:
         caps = models.caption(sets, PROMPTS.caption)
         assert caps == [describe_labels(s.semantic) for s in sets]
-        assert models.describe_target(["sofa", "bed"], PROMPTS.describe_target) == [TARGETS["sofa"], TARGETS["bed"]]
+        assert models.describe_target(["sofa", "bed"], PROMPTS.describe_target) == [
+            TARGETS["sofa"],
+            TARGETS["bed"],
+        ]
         np.testing.assert_allclose(models.embed(caps), embedder.embed(caps), atol=1e-6)
         with pytest.raises(UserError, match="needs a VLM"):
-            models.select_frontier([np.zeros((4, 4, 3), np.uint8)], [np.zeros((4, 4, 3), np.uint8)],
-                                   [[(1, 1)]], [""], PROMPTS.select_frontier)
+            models.select_frontier(
+                [np.zeros((4, 4, 3), np.uint8)],
+                [np.zeros((4, 4, 3), np.uint8)],
+                [[(1, 1)]],
+                [""],
+                PROMPTS.select_frontier,
+            )
         with pytest.raises(UserError, match="unknown categories"):
             models.describe_target(["unicorn"], PROMPTS.describe_target)
         with pytest.raises(UserError, match="placeholder"):
@@ -101,9 +109,12 @@ def test_concurrent_callers_share_batches_and_get_their_own_replies(tiny_vlm, ma
     args = [_select_args(i, map_images) for i in range(n)]
     replies = [None] * n
     with _server(vlm=tiny_vlm, max_batch_size=4, max_wait_ms=300) as models:
+
         def call(i):
             sem, val, points, info = args[i]
-            replies[i] = models.select_frontier([sem], [val], [points], [info], PROMPTS.select_frontier, ["bed"])[0]
+            replies[i] = models.select_frontier(
+                [sem], [val], [points], [info], PROMPTS.select_frontier, ["bed"]
+            )[0]
 
         threads = [threading.Thread(target=call, args=(i,)) for i in range(n)]
         for t in threads:
@@ -121,9 +132,18 @@ def test_ray_model_actor_serves_the_same_calls(tiny_vlm, tiny_vlm_dir, map_image
     ray = pytest.importorskip("ray")
     from workers.model_actor import RayModelClient, create_model_actor
 
-    cfg = load_config(None, ["vlm.backend=transformers", f"vlm.model={tiny_vlm_dir}", "vlm.max_new_tokens=12",
-                             "vlm.max_batch_size=4", "vlm.max_wait_ms=300", f"vlm.cache_dir={tmp_path}",
-                             "ray.model_actor_cpus=1"])
+    cfg = load_config(
+        None,
+        [
+            "vlm.backend=transformers",
+            f"vlm.model={tiny_vlm_dir}",
+            "vlm.max_new_tokens=12",
+            "vlm.max_batch_size=4",
+            "vlm.max_wait_ms=300",
+            f"vlm.cache_dir={tmp_path}",
+            "ray.model_actor_cpus=1",
+        ],
+    )
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         client = RayModelClient(create_model_actor(cfg))
@@ -132,7 +152,9 @@ def test_ray_model_actor_serves_the_same_calls(tiny_vlm, tiny_vlm_dir, map_image
 
         def call(i):
             sem, val, points, info = args[i]
-            replies[i] = client.select_frontier([sem], [val], [points], [info], PROMPTS.select_frontier, ["sofa"])[0]
+            replies[i] = client.select_frontier(
+                [sem], [val], [points], [info], PROMPTS.select_frontier, ["sofa"]
+            )[0]
 
         threads = [threading.Thread(target=call, args=(i,)) for i in range(4)]
         for t in threads:

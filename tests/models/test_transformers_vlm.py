@@ -55,7 +55,12 @@ def test_tiled_images_are_one_image(tiny_vlm_dir):
     a = np.zeros((10, 6, 3), np.uint8)
     b = np.full((8, 4, 3), 7, np.uint8)
     t = tile_horizontally([a, b], gap=2)
-    assert t.shape == (10, 12, 3) and (t[:, 6:8] == 255).all() and (t[:8, 8:] == 7).all() and (t[8:, 8:] == 255).all()
+    assert (
+        t.shape == (10, 12, 3)
+        and (t[:, 6:8] == 255).all()
+        and (t[:8, 8:] == 7).all()
+        and (t[8:, 8:] == 255).all()
+    )
     vlm = TransformersVlm(str(tiny_vlm_dir), max_new_tokens=4, tile_images=True)
     assert _image_tokens(vlm, VlmRequest("x", tuple(_frames(2)))) == 16
     assert len(vlm.generate([VlmRequest("x", tuple(_frames(2)))])) == 1
@@ -67,8 +72,16 @@ def test_missing_model_is_a_user_error(tmp_path):
 
 
 def _cfg(tiny_vlm_dir, tmp_path, **vlm):
-    sets = [f"vlm.{k}={v}" for k, v in {"backend": "transformers", "model": str(tiny_vlm_dir),
-                                        "cache_dir": str(tmp_path / "cache"), "max_new_tokens": 12, **vlm}.items()]
+    sets = [
+        f"vlm.{k}={v}"
+        for k, v in {
+            "backend": "transformers",
+            "model": str(tiny_vlm_dir),
+            "cache_dir": str(tmp_path / "cache"),
+            "max_new_tokens": 12,
+            **vlm,
+        }.items()
+    ]
     return load_config(None, sets)
 
 
@@ -78,8 +91,14 @@ def test_server_runs_the_model_for_captions_and_frontiers(tiny_vlm, tiny_vlm_dir
         frames = FrameSet(_frames(5), np.zeros((5, 40, 48), np.int32))
         caps = models.caption([frames, frames], PROMPTS.caption)
         assert caps == tiny_vlm.generate([VlmRequest(PROMPTS.caption, tuple(frames.rgb))] * 2)
-        replies = models.select_frontier([sem, sem], [val, val], [points, points[:2]], ["red: bed"] * 2,
-                                         PROMPTS.select_frontier, targets=["bed", "tv_monitor"])
+        replies = models.select_frontier(
+            [sem, sem],
+            [val, val],
+            [points, points[:2]],
+            ["red: bed"] * 2,
+            PROMPTS.select_frontier,
+            targets=["bed", "tv_monitor"],
+        )
         assert len(replies) == 2 and all(isinstance(r, str) for r in replies)
         for reply, cands in zip(replies, [points, points[:2]]):
             result = parse_selected_point(reply, cands, 8.0)
@@ -110,7 +129,9 @@ def test_target_descriptions_are_generated_once_and_cached(tiny_vlm, tiny_vlm_di
     assert len(files) == 1
     body = yaml.safe_load(files[0].read_text())
     assert body["model"] == f"transformers:{tiny_vlm_dir}" and body["prompt"] == PROMPTS.describe_target
-    expected = tiny_vlm.generate([VlmRequest("The target is a bed. describe the possible environment around the target")])
+    expected = tiny_vlm.generate(
+        [VlmRequest("The target is a bed. describe the possible environment around the target")]
+    )
     assert body["descriptions"].get("bed", "") == expected[0] or not expected[0].strip()
     with build_models(cfg) as models:  # a new run loads the model from the config and reads the cache
         assert models.describe_target(["sofa", "bed"], PROMPTS.describe_target) == [first[1], first[0]]
