@@ -134,6 +134,7 @@ class LocalHead:
 
     base_dir: Path
     num_cpus: int = 2
+    extra_env: dict = field(default_factory=dict)  # e.g. JAX_COMPILATION_CACHE_DIR for its workers
     address: str = ""  # GCS host:port
     dashboard_url: str = ""  # job submission / dashboard, http://127.0.0.1:port
     env: dict = field(default_factory=dict)
@@ -153,6 +154,7 @@ class LocalHead:
             "PATH": bin_dir + os.pathsep + os.environ.get("PATH", ""),
             "RAY_ADDRESS": self.address,
             "RAY_API_SERVER_ADDRESS": self.dashboard_url,
+            **self.extra_env,
         }
         self.env.pop("RAY_AUTH_TOKEN", None)
         self.env.pop("RAY_AUTH_TOKEN_PATH", None)
@@ -174,10 +176,10 @@ class LocalHead:
             "--num-cpus", str(self.num_cpus), "--temp-dir", str(temp_dir), "--disable-usage-stats",
             *(str(x) for kv in ports.items() for x in kv),
         ]
-        log = (self.base_dir / "head.log").open("wb")
-        self.process = subprocess.Popen(
-            cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
-        )
+        with (self.base_dir / "head.log").open("wb") as log:
+            self.process = subprocess.Popen(
+                cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+            )
         try:
             self._wait_ready(timeout_s)
         except BaseException:

@@ -343,12 +343,15 @@ def _model_actor(cfg: Config) -> tuple[object, str]:
     from workers.model_actor import create_model_actor
 
     name = f"objnav-model-{uuid.uuid4().hex[:12]}"
-    actor = create_model_actor(cfg, name=name)
+    return create_model_actor(cfg, name=name), name
+
+
+def _check_started(model_actor) -> None:
+    """Wait for the model actor's constructor; a failure there (a missing model) is one line."""
     try:
-        ray.get(actor.stats.remote())
+        ray.get(model_actor.stats.remote())
     except RayError as err:
         raise UserError(f"the model actor did not start: {_first_line(err)}") from None
-    return actor, name
 
 
 def _first_line(err: BaseException) -> str:
@@ -378,8 +381,9 @@ def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
         todo = [ep for ep in episodes if episode_key(ep) not in writer.done]
         remote_cfg = absolute_paths(cfg)
         model_actor, model_name = _model_actor(remote_cfg)
-        driver = _Driver(remote_cfg, writer, todo, model_actor, model_name)
+        driver = _Driver(remote_cfg, writer, todo, model_actor, model_name)  # workers start now
         try:
+            _check_started(model_actor)
             driver.run()
             model_stats = _model_stats(model_actor)
         finally:

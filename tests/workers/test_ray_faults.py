@@ -1,0 +1,95 @@
+"""Faults on a real Ray cluster: a killed worker, a killed driver. episodes.jsonl ends up holding
+every episode of the dataset exactly once."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+
+import pytest
+
+from tests.workers.conftest import (
+    RUN_TIMEOUT_S,
+    assert_exactly_once,
+    dataset_keys,
+    env_worker_pids,
+    eval_cmd,
+    records_of,
+    summary_of,
+    wait_for_records,
+)
+
+pytestmark = pytest.mark.ray
+
+# enough episodes that both workers still hold some when the first one finishes
+MORE = ["dataset.episodes_per_scene=5", "dataset.seed=11"]
+
+
+def test_killed_worker_is_restarted_and_its_episodes_run_again(ray_head, head_env, tmp_path):
+    keys = dataset_keys(MORE)
+    out = tmp_path / "run"
+    earlier = set(env_worker_pids(ray_head))
+    proc = subprocess.Popen(eval_cmd(out, MORE, "--ray-address", ray_head.address), env=head_env)
+    try:
+        wait_for_records(out, 1, proc)
+        victims = env_worker_pids(ray_head, exclude=earlier)
+        assert len(victims) == 2
+        os.kill(victims[0], signal.SIGKILL)
+        assert proc.wait(RUN_TIMEOUT_S) == 0
+    finally:
+        proc.kill()
+    records = assert_exactly_once(out, keys)
+    assert not [r for r in records if str(r["failure_reason"]).startswith("error")]
+    workers = summary_of(out)["ray"]["workers"]
+    assert sum(w["failures"] for w in workers) == 1
+    assert sum(w["restarts"] for w in workers) == 1
+    assert victims[0] in [p for w in workers for p in w["pids"]]
+    assert sum(w["episodes"] for w in workers) == len(keys)
+
+
+def test_killed_worker_with_one_try_records_its_episodes_as_errors(ray_head, head_env, tmp_path):
+    """eval.max_episode_tries=1: what the dead worker held is recorded once as an error."""
+    keys = dataset_keys(MORE)
+    out = tmp_path / "run"
+    cmd = eval_cmd(out, MORE + ["eval.max_episode_tries=1"], "--ray-address", ray_head.address)
+    earlier = set(env_worker_pids(ray_head))
+    proc = subprocess.Popen(cmd, env=head_env)
+    try:
+        wait_for_records(out, 1, proc)
+        os.kill(env_worker_pids(ray_head, exclude=earlier)[0], signal.SIGKILL)
+        assert proc.wait(RUN_TIMEOUT_S) == 0
+    finally:
+        proc.kill()
+    records = assert_exactly_once(out, keys)
+    errors = [r for r in records if str(r["failure_reason"]).startswith("error")]
+    assert errors, "the killed worker held no unfinished episode"
+    for r in errors:
+        assert "died" in r["failure_reason"] and r["tries"] == 1 and r["spl"] == 0.0
+    assert summary_of(out)["failure_reasons"]["error"] == len(errors)
+
+
+def test_killed_driver_is_completed_by_resume(ray_head, head_env, tmp_path):
+    keys = dataset_keys(MORE)
+    out = tmp_path / "run"
+    cmd = eval_cmd(out, MORE, "--ray-address", ray_head.address)
+    proc = subprocess.Popen(cmd, env=head_env)
+    try:
+        wait_for_records(out, 2, proc)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(60)
+    finally:
+        proc.kill()
+    before = (out / "episodes.jsonl").read_bytes()
+    first = records_of(out)
+    assert 2 <= len(first) < len(keys)
+
+    refused = subprocess.run(cmd, env=head_env, capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "--resume" in refused.stderr
+
+    assert subprocess.run([*cmd, "--resume"], env=head_env, timeout=RUN_TIMEOUT_S).returncode == 0
+    assert (out / "episodes.jsonl").read_bytes().startswith(before.rsplit(b"\n", 1)[0])
+    assert_exactly_once(out, keys)
+    summary = summary_of(out)
+    assert summary["episodes"] == len(keys)
+    assert summary["ray"]["episodes_this_run"] == len(keys) - len(first)
