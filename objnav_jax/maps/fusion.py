@@ -39,7 +39,7 @@ __all__ = ["Splat", "batched_fuse", "fuse", "fuse_window", "merge_window", "wind
 Splat = Literal["set", "add", "max"]
 
 
-def _point_targets(spec: MapSpec, depth, semantic, pose, origin, shape) -> jnp.ndarray:
+def _point_targets(spec: MapSpec, depth, semantic, pose, origin, shape) -> tuple[jnp.ndarray, ...]:
     """Three i32 [H * W] flat indices into a [C, h, w] window: the obstacle, explored and category
     cell of every pixel; ``C * h * w`` (out of range, dropped) where a pixel adds nothing."""
     right, up = pixel_rays(spec)
@@ -71,7 +71,7 @@ def _point_targets(spec: MapSpec, depth, semantic, pose, origin, shape) -> jnp.n
         jnp.where(labelled, (CATEGORY_OFFSET + label - 1) * plane + flat, drop),
     )
     # 1-D index arrays, one scatter each: XLA:CPU scatters a concatenated or 2-D index array
-    # several times slower (measured in scripts/bench_maps_fusion.py's development)
+    # 3-5x slower (measured during development, docs/maps-fusion.md)
     return tuple(t.reshape(-1) for t in targets)
 
 
@@ -151,11 +151,6 @@ def fuse(spec: MapSpec, state: MapState, depth: jnp.ndarray, semantic: jnp.ndarr
 
 
 @partial(jax.jit, static_argnums=0, donate_argnums=1)
-def _fuse_vmapped(spec: MapSpec, states: MapState, depth, semantic, pose) -> MapState:
-    return jax.vmap(partial(fuse, spec))(states, depth, semantic, pose)
-
-
-@partial(jax.jit, static_argnums=0, donate_argnums=1)
 def _fuse_looped(spec: MapSpec, states: MapState, depth, semantic, pose) -> MapState:
     def body(i, grid):
         origin, new = window_update(spec, depth[i], semantic[i], pose[i], spec.window_shape, "set")
@@ -169,5 +164,6 @@ def batched_fuse(
     spec: MapSpec, states: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray
 ) -> MapState:
     """Fuse a batch: states with a leading [B] axis, depth f32 [B, H, W], semantic i32 [B, H, W],
-    pose f32 [B, 3]. One jitted call; ``states`` is donated (its buffers are reused)."""
+    pose f32 [B, 3]. One jitted call, a ``fori_loop`` of in-place window updates (on CPU 3-4x
+    faster than ``jax.vmap(fuse)``, see docs/maps-fusion.md); ``states`` is donated."""
     return _fuse_looped(spec, states, depth, semantic, pose)
