@@ -251,7 +251,8 @@ class PlannerParams:
                         times their euclidean distance lies behind a wall and is skipped (SemExp 1.5)
     collision_ahead_cells, collision_length_cells, collision_width_cells
                         the patch that a blocked forward marks: ``length`` cells deep starting
-                        ``ahead`` cells in front of the agent, ``width`` cells wide
+                        ``ahead`` cells in front of the agent, ``width`` cells wide (defaults:
+                        the strip the forward step would have crossed)
     """
 
     resolution_m: float = 0.05
@@ -259,8 +260,8 @@ class PlannerParams:
     turn_angle_deg: float = 30.0
     stop_radius_cells: float = 2.0
     max_drop_ratio: float = 1.5
-    collision_ahead_cells: int = 3
-    collision_length_cells: int = 2
+    collision_ahead_cells: int = 1
+    collision_length_cells: int = 5
     collision_width_cells: int = 3
 
     def __post_init__(self) -> None:
@@ -271,18 +272,17 @@ class PlannerParams:
 
     @classmethod
     def from_config(cls, cfg, stop_distance_m: float | None = None) -> PlannerParams:
-        """Params of an objnav_jax.config.Config (sim step, turn, map resolution, agent radius);
+        """Params of an objnav_jax.config.Config (sim step and turn, map resolution);
         ``stop_distance_m`` defaults to ``cfg.agent.stop_distance_m``."""
         res = cfg.map.resolution_m
         stop = cfg.agent.stop_distance_m if stop_distance_m is None else stop_distance_m
-        radius = max(1, round(cfg.sim.agent_radius_m / res))
+        step = max(1, round(cfg.sim.forward_step_m / res))
         return cls(
             resolution_m=res,
-            step_cells=max(1, round(cfg.sim.forward_step_m / res)),
+            step_cells=step,
             turn_angle_deg=cfg.sim.turn_angle_deg,
             stop_radius_cells=stop / res,
-            collision_ahead_cells=radius,
-            collision_width_cells=2 * radius - 1,
+            collision_length_cells=step,
         )
 
 
@@ -336,7 +336,8 @@ def next_action(dist: jnp.ndarray, pose: jnp.ndarray, params: PlannerParams) -> 
 def mark_collision(blocked: jnp.ndarray, pose: jnp.ndarray, params: PlannerParams) -> jnp.ndarray:
     """bool [N, M]: ``blocked`` with the patch in front of the agent set (a blocked forward).
 
-    blocked  bool [N, M] collision map (OR it into the obstacles before planning)
+    blocked  bool [N, M] collision map; as SemExp, clear it from the traversible map after the
+             obstacle dilation (``traversible & ~blocked``), so it does not grow
     pose     f32 [3] (x, y, theta), episode frame
 
     The patch: cells at ``ahead + k`` cells along the heading (k < length) and ``w - width // 2``
