@@ -125,6 +125,7 @@ def main() -> None:
         f"batch_{b}": (int(b), args.callers) for b in args.batch_sizes.split(",")
     }
     _run(vlm, prompt, requests[:8], 8, 8, args.max_wait_ms)  # warm-up
+    load_before = os.getloadavg()[0]
     runs: dict[str, list[dict]] = {name: [] for name in configs}
     names = list(configs)
     for r in range(args.rounds):
@@ -151,6 +152,8 @@ def main() -> None:
         "device": args.device,
         "cpu": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
+        # 1-minute load average before and after: other processes on the machine skew absolute figures
+        "load_average": [round(load_before, 2), round(os.getloadavg()[0], 2)],
         "torch_threads": torch.get_num_threads(),
         "requests_per_measurement": args.requests,
         "callers": args.callers,

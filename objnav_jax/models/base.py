@@ -46,7 +46,7 @@ class ModelClient(Protocol):
         ...
 
     def caption(self, frame_sets: Sequence[FrameSet], prompt: str) -> list[str]:
-        """T_image: one description per frame set ("" when the model timed out)."""
+        """T_image: one description per frame set ("" where the model gave no reply in time)."""
         ...
 
     def describe_target(self, categories: Sequence[str], prompt: str) -> list[str]:

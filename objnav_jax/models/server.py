@@ -139,7 +139,8 @@ class ModelServer:
 
     def caption(self, frame_sets: Sequence[FrameSet], prompt: str) -> list[str]:
         text = fill(prompt)  # a template error is a UserError before anything is queued
-        return self._call("caption", [(fs, text) for fs in frame_sets], on_timeout="")
+        out = self._call("caption", [(fs, text) for fs in frame_sets], on_timeout="")
+        return [c if c is not None else "" for c in out]  # a failed request (openai) gives ""
 
     def describe_target(self, categories: Sequence[str], prompt: str) -> list[str]:
         with self._cond:

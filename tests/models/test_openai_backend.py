@@ -9,11 +9,12 @@ import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import ClassVar
 
+import numpy as np
 import pytest
 from PIL import Image
 
 from objnav_jax.config import load_config
-from objnav_jax.models import VlmRequest, build_models, load_prompts, parse_selected_point
+from objnav_jax.models import FrameSet, VlmRequest, build_models, load_prompts, parse_selected_point
 from objnav_jax.models.openai_vlm import OpenAiVlm
 
 PROMPTS = load_prompts("configs/prompts.yaml")
@@ -151,3 +152,24 @@ def test_target_descriptions_come_from_the_server_and_are_cached(chat_server, tm
             assert models.describe_target(["plant"], PROMPTS.describe_target) == ["ok"]
     assert len(seen) == 1
     assert "The target is a plant." in seen[0][2]["messages"][0]["content"][-1]["text"]
+
+
+def test_captions_send_every_frame_and_failures_give_empty_text(chat_server, tmp_path):
+    url, seen = chat_server
+    cfg = load_config(
+        None,
+        [
+            "vlm.backend=openai",
+            f"vlm.base_url={url}",
+            "vlm.api_model=m",
+            f"vlm.cache_dir={tmp_path}",
+            "vlm.max_wait_ms=1",
+        ],
+    )
+    frames = FrameSet(np.zeros((5, 24, 32, 3), np.uint8))
+    with build_models(cfg) as models:
+        assert models.caption([frames], PROMPTS.caption) == ["ok"]
+        assert models.caption([frames], "FAIL " + PROMPTS.caption) == [""]
+        assert models.stats()["caption"]["no_replies"] == 1
+    parts = seen[0][2]["messages"][0]["content"]
+    assert [p["type"] for p in parts] == ["image_url"] * 5 + ["text"] and parts[-1]["text"] == PROMPTS.caption
