@@ -95,7 +95,7 @@ def test_decay_formula_and_bad_inputs():
             np.testing.assert_allclose(out.value, 0.8 * np.asarray(s2.value), rtol=1e-6)
 
 
-def test_batched_equals_loop_and_no_retrace():
+def test_batched_equals_loop_jit_equals_eager_no_retrace():
     rng = np.random.default_rng(9)
     obs = [synthetic_observation(SPEC, rng) for _ in range(3)]
     depth, _, pose = (np.stack(x) for x in zip(*obs))
@@ -109,6 +109,8 @@ def test_batched_equals_loop_and_no_retrace():
             assert float(one.value.max()) > 0
             np.testing.assert_allclose(batched.value[i], one.value, atol=1e-5)
             np.testing.assert_allclose(batched.confidence[i], one.confidence, atol=1e-5)
+        eager = update_value(SPEC, init_map(SPEC), score[0], depth[0], pose[0], 0.1, mode)
+        np.testing.assert_allclose(eager.value, single(init_map(SPEC), score[0], depth[0], pose[0], 0.1).value, atol=1e-5)
 
     @jax.jit
     @chex.assert_max_traces(n=1)
