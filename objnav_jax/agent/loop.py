@@ -76,13 +76,14 @@ class FrontierParams(NamedTuple):
 
 
 @partial(jax.jit, static_argnums=(0, 1, 2, 3), donate_argnums=4)
-def _perceive(spec, nav, planner, with_value, st: AgentState, depth, sem, pose, collided, score, decay):
+def _perceive(spec, nav, planner, value_mode, st: AgentState, depth, sem, pose, collided, score, decay):
     """One slot: depth f32 [H, W], sem i32 [H, W], pose f32 [3], collided bool [], score f32 [],
     decay f32 [] -> (state, (target mapped bool [], goal explored bool [], distance left f32 []
-    along the current field in coarse cells)); the state is donated."""
+    along the current field in coarse cells)); the state is donated. ``value_mode`` (static):
+    map.value_fusion, or None to skip the value map."""
     maps = fuse(spec, st.maps, depth, sem, pose)
-    if with_value:
-        maps = update_value(spec, maps, score, depth, pose, decay)
+    if value_mode is not None:
+        maps = update_value(spec, maps, score, depth, pose, decay, mode=value_mode)
     # a pose far outside the map makes mark_collision drop its patch: no copy of the plane
     far = jnp.array([1e6, 1e6, 0.0], jnp.float32)
     blocked = mark_collision(st.blocked, jnp.where(collided, pose, far), planner)
@@ -208,6 +209,7 @@ class BatchAgent:
             min(len(CATEGORIES), self.spec.num_channels - MAP_CATEGORY_OFFSET),
         )
         self.with_value = a.selector in ("value", "lm", "vlm")
+        self.value_mode = cfg.map.value_fusion if self.with_value else None
         if (self.with_value or a.selector == "vlm") and models is None:
             raise ValueError(f"agent.selector={a.selector} needs a ModelClient (objnav_jax.models.build_models)")
         self.models = models
@@ -227,6 +229,7 @@ class BatchAgent:
         self.states: list[AgentState | None] = [None] * self.num_envs
         self.slots: list[_Slot | None] = [None] * self.num_envs
         self.counters: Counter = Counter()  # decisions by reason, over the agent's life
+        self._tick = 0  # act() calls
         self._box = np.zeros((self.num_envs, 4), np.int64)
 
     # ------------------------------------------------------------------ episodes
@@ -280,13 +283,14 @@ class BatchAgent:
         return np.asarray(self.detector(obs.rgb), np.int32)
 
     def _update_scores(self, obs: Observation, sem) -> np.ndarray:
-        """f32 [B] value scores: re-captioned every caption_frames steps per slot."""
+        """f32 [B] value scores: every caption_frames agent steps all slots are captioned
+        together (one caption and one embed call); a new episode scores 0 until then."""
         due = []
         for i, s in enumerate(self.slots):
             if s is None:
                 continue
             s.frames.append((obs.rgb[i], sem[i]))
-            if s.step % self.cfg.agent.caption_frames == 0:
+            if self._tick % self.cfg.agent.caption_frames == 0:  # all slots at once: one call
                 due.append(i)
         if due:
             from objnav_jax.models.base import FrameSet
@@ -335,6 +339,7 @@ class BatchAgent:
         )
         s = self.slots[slot]
         r2 = (BLACKLIST_RADIUS_M / self.spec.resolution_m) ** 2
+        valid = valid & (dist > self.cfg.agent.goal_reached_m)  # else "reached" at once
         for b in s.blacklist:
             valid = valid & (np.sum((pts - np.asarray(b)) ** 2, axis=1) > r2)
         s.last_frontiers = pts[valid].tolist()
@@ -435,7 +440,7 @@ class BatchAgent:
             if st is None:
                 continue
             self.states[i], flags[i] = _perceive(
-                self.spec, self.nav, self.planner, self.with_value, st, obs.depth[i], sem[i], pose[i],
+                self.spec, self.nav, self.planner, self.value_mode, st, obs.depth[i], sem[i], pose[i],
                 collided[i], scores[i], decay,
             )
         for i, (f_seen, f_explored, f_here) in flags.items():
@@ -480,6 +485,7 @@ class BatchAgent:
             if s is not None:
                 out[i] = self._final_action(s, int(actions[i]), float(here[i]))
                 s.step += 1
+        self._tick += 1
         return out
 
     def _final_action(self, s: _Slot, action: int, here: float) -> int:
