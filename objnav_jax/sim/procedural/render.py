@@ -10,10 +10,10 @@ gives its exact entry and exit z-depths (slab test). A non-floor column of heigh
 hit by pixel rows with ``tan phi <= a_s``, ``a_s = (h - cam) / d`` (``d`` the exit depth when
 ``h`` is below the camera, so its top is seen, else the entry depth); row ``v``
 (``tan phi_v = (cy - v - 0.5) / f``) sees the first sample with ``a_s >= tan phi_v``, that is
-the first *record* of the running maximum of ``a``. One ``lax.scan`` along the ray keeps the
-first ``MAX_RECORDS`` records per column, merging consecutive cells of the same column top
-(one surface); each pixel then picks its record by comparing ``tan phi`` with their
-thresholds (MAX_RECORDS selects per pixel, no gathers). The floor is the plane y = 0: a pixel looking down sees it when its ray reaches
+the first *record* of the running maximum of ``a``. Consecutive cells of the same column
+(one surface) form one record whose threshold is their maximum (a reverse ``lax.scan``); the
+first ``MAX_RECORDS`` records per column are found by ``MAX_RECORDS`` min-reductions along
+the ray, and each pixel picks its record by comparing ``tan phi`` with their thresholds (MAX_RECORDS selects per pixel, no gathers). The floor is the plane y = 0: a pixel looking down sees it when its ray reaches
 the floor before the record's cell; rows above every record see the ceiling. Depths of floor,
 ceiling and column tops are the exact ray-plane intersections. Only z-depth up to
 ``max_depth_m`` is marched: farther pixels read ``max_depth_m``, label 0 and a fog colour.
@@ -36,8 +36,8 @@ from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, ROOM_TYPES, X_MIN
 
 __all__ = ["MAX_RECORDS", "RenderSpec", "Views", "pack_scene", "render_view"]
 
-MAX_RECORDS = 6  # visible surfaces kept per image column (beyond: the last one is replaced);
-# apartments need at most 4 (measured over 100k random columns)
+MAX_RECORDS = 5  # visible surfaces kept per image column (beyond: the farthest one is kept);
+# apartments need at most 5 (measured over 100k random columns: 0.006% need 5)
 # packed cell: category (bits 0-4) | instance (5-14) | colour class (15-19) | height cm (20-28)
 _INST_SHIFT, _CLASS_SHIFT, _H_SHIFT = 5, 15, 20
 _CLUTTER_CLASS = len(CATEGORY_COLORS) + len(ROOM_TYPES)
@@ -113,8 +113,8 @@ def pack_scene(scene: Scene) -> np.ndarray:
 
 
 def _column_samples(spec: RenderSpec, x, z, yaw):
-    """Cells along every column's ray, in order: (row, col) f32 [S, W] and the ray's grid
-    origin (gx0, gz0) and per-depth grid direction (gdx, gdz) [W]."""
+    """Cells along every column's ray, in order: (row, col) f32 [S, W], the ray's grid origin
+    (gx0, gz0) [] and the inverse of its grid direction per metre of z-depth (inv_x, inv_z) [W]."""
     w, s_half = spec.width, spec.num_steps
     xc = (jnp.arange(w, dtype=jnp.float32) + 0.5 - w / 2) / spec.focal_px  # [W] tan of column angle
     sin, cos = jnp.sin(yaw), jnp.cos(yaw)
@@ -129,42 +129,49 @@ def _column_samples(spec: RenderSpec, x, z, yaw):
     # between them before the sample
     prev_c = jnp.concatenate([jnp.broadcast_to(jnp.floor(gx0), (1, w)), cur_c[:-1]], axis=0)
     prev_r = jnp.concatenate([jnp.broadcast_to(jnp.floor(gz0), (1, w)), cur_r[:-1]], axis=0)
-    x_first = (cur_c + (gdx < 0) - gx0) / gdx < (cur_r + (gdz < 0) - gz0) / gdz
+    inv_x, inv_z = 1.0 / gdx, 1.0 / gdz
+    x_first = (cur_c + (gdx < 0) - gx0) * inv_x < (cur_r + (gdz < 0) - gz0) * inv_z
     both = (cur_c != prev_c) & (cur_r != prev_r)
     mid_c = jnp.where(both & ~x_first, prev_c, cur_c)
     mid_r = jnp.where(both & x_first, prev_r, cur_r)
     col = jnp.stack([mid_c, cur_c], axis=1).reshape(2 * s_half, w)
     row = jnp.stack([mid_r, cur_r], axis=1).reshape(2 * s_half, w)
-    return row, col, (gx0, gz0, gdx, gdz)
+    return row, col, (gx0, gz0, inv_x, inv_z)
 
 
 def _records(a: jax.Array, key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """First MAX_RECORDS records of the running max of ``a`` f32 [S, W] along axis 0, merging a
-    record into the previous one when the samples between share its ``key`` i32 [S, W].
-    Returns thresholds f32 [K, W] (+inf unused), first sample index i32 [K, W], count i32 [W]."""
+    """The first MAX_RECORDS records of the running max of ``a`` f32 [S, W] along axis 0: the
+    samples whose ``a`` exceeds every earlier one. A record's threshold is the max of ``a`` over
+    the run of consecutive samples sharing its ``key`` i32 [S, W] (one surface), so the next
+    record is the first sample above it. When a column has more records, the last slot holds
+    the one with the overall maximum. Returns thresholds f32 [K, W] (+inf unused), first sample
+    index i32 [K, W], count i32 [W]."""
     s_n, w = a.shape
-    k_idx = jnp.arange(MAX_RECORDS, dtype=jnp.int32)[:, None]
+    a, key = jax.lax.optimization_barrier((a, key))  # materialise once: the reductions below reread it
+    same_next = jnp.concatenate([key[1:] == key[:-1], jnp.zeros((1, w), bool)], axis=0)
 
-    def body(carry, xs):
-        run, n, prev_key, in_group, rec_a, rec_s = carry
-        a_s, key_s, s = xs
-        is_rec = a_s > run
-        same = in_group & (key_s == prev_key)
-        merge = is_rec & same & (n > 0)
-        new = is_rec & ~merge
-        slot = jnp.clip(jnp.where(new, n, n - 1), 0, MAX_RECORDS - 1)
-        hot = (k_idx == slot) & is_rec
-        rec_a = jnp.where(hot, a_s, rec_a)
-        rec_s = jnp.where(hot & new, s, rec_s)
-        n = jnp.minimum(n + new.astype(jnp.int32), MAX_RECORDS)
-        return (jnp.maximum(run, a_s), n, key_s, is_rec | same, rec_a, rec_s), None
+    def back(carry, xs):
+        a_s, same = xs
+        m = jnp.where(same, jnp.maximum(a_s, carry), a_s)
+        return m, m
 
-    init = (jnp.full((w,), -jnp.inf, jnp.float32), jnp.zeros((w,), jnp.int32), jnp.full((w,), -1, jnp.int32),
-            jnp.zeros((w,), bool), jnp.full((MAX_RECORDS, w), jnp.inf, jnp.float32),
-            jnp.zeros((MAX_RECORDS, w), jnp.int32))
-    steps = jnp.broadcast_to(jnp.arange(s_n, dtype=jnp.int32)[:, None], (s_n, w))
-    (_, n, _, _, rec_a, rec_s), _ = jax.lax.scan(body, init, (a, key, steps))
-    return rec_a, rec_s, n
+    _, run_max = jax.lax.scan(back, jnp.full((w,), -jnp.inf, jnp.float32), (a, same_next), reverse=True)
+    steps = jnp.arange(s_n, dtype=jnp.int32)[:, None]
+    thr = jnp.full((w,), -jnp.inf, jnp.float32)
+    rec_a, rec_s = [], []
+    for k in range(MAX_RECORDS):
+        above = a > thr[None, :]
+        if k < MAX_RECORDS - 1:
+            first = jnp.min(jnp.where(above, steps, s_n), axis=0)  # [W]
+        else:
+            first = jnp.where(jnp.any(above, axis=0), jnp.argmax(a, axis=0).astype(jnp.int32), s_n)
+        valid = first < s_n
+        first = jnp.minimum(first, s_n - 1)
+        thr = jnp.where(valid, jnp.take_along_axis(run_max, first[None, :], axis=0)[0], jnp.inf)
+        rec_a.append(thr)
+        rec_s.append(first)
+    rec_a = jnp.stack(rec_a)
+    return rec_a, jnp.stack(rec_s), jnp.sum(jnp.isfinite(rec_a), axis=0, dtype=jnp.int32)
 
 
 def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array, yaw: jax.Array) -> Views:
@@ -173,14 +180,15 @@ def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array,
     CCW about +y; yaw 0 looks along -z)."""
     h, f, cam, ceil = spec.height, spec.focal_px, spec.camera_height_m, CEILING_M
     n_rows, n_cols = spec.grid_rows, spec.grid_cols
-    row, col, (gx0, gz0, gdx, gdz) = _column_samples(spec, x, z, yaw)
+    row, col, (gx0, gz0, inv_x, inv_z) = _column_samples(spec, x, z, yaw)
 
-    def slab(cell, g0, gd):
-        ta, tb = (cell - g0) / gd, (cell + 1.0 - g0) / gd
+    def slab(cell, g0, inv):
+        ta = (cell - g0) * inv
+        tb = ta + inv
         return jnp.minimum(ta, tb), jnp.maximum(ta, tb)
 
-    tx_in, tx_out = slab(col, gx0, gdx)
-    tz_in, tz_out = slab(row, gz0, gdz)
+    tx_in, tx_out = slab(col, gx0, inv_x)
+    tz_in, tz_out = slab(row, gz0, inv_z)
     d_in = jnp.maximum(jnp.maximum(tx_in, tz_in), 0.0)  # [S, W] z-depth entering the cell
     d_out = jnp.minimum(tx_out, tz_out)
     inside = (col >= 0) & (col < n_cols) & (row >= 0) & (row < n_rows)
@@ -189,7 +197,7 @@ def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array,
     key = jnp.where(inside, packed[cell], outside)
     hgt = (key >> _H_SHIFT).astype(jnp.float32) * 0.01
     a = jnp.where(hgt > 0, (hgt - cam) / jnp.where(hgt < cam, d_out, jnp.maximum(d_in, 1e-4)), -jnp.inf)
-    rec_a, rec_s, n_rec = _records(a, key)  # [K, W]
+    rec_a, rec_s, _ = _records(a, key)  # [K, W]
 
     # per record: entry depth, packed cell, shaded colour
     r_in = jnp.take_along_axis(d_in, rec_s, axis=0)  # [K, W]
@@ -202,13 +210,13 @@ def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array,
 
     # per pixel: the first record whose threshold reaches tan(phi) (thresholds are sorted)
     t = ((h / 2 - 0.5 - jnp.arange(h, dtype=jnp.float32)) / f)[:, None]  # [H, 1] tan(phi)
-    n_rec = jnp.minimum(n_rec, MAX_RECORDS)[None, :]
+    rec_a = jnp.where(jnp.isfinite(rec_a), rec_a, -jnp.inf)  # unused slots match no row
     hit = jnp.zeros((h, spec.width), bool)
     p_in = jnp.zeros((h, spec.width), jnp.float32)
     p_key = jnp.zeros((h, spec.width), jnp.int32)
     p_rgb = jnp.zeros((h, spec.width), jnp.int32)
     for k in reversed(range(MAX_RECORDS)):  # the nearest matching record wins
-        m = (rec_a[k][None, :] >= t) & (k < n_rec)
+        m = rec_a[k][None, :] >= t
         hit = hit | m
         p_in = jnp.where(m, r_in[k][None, :], p_in)
         p_key = jnp.where(m, r_key[k][None, :], p_key)
@@ -218,17 +226,18 @@ def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array,
     d_ceil = (ceil - cam) / t  # [H, 1], > 0 looking up
     floor = (t < 0) & (~hit | (d_floor < p_in))
     surface = hit & ~floor
-    depth_hit = jnp.where(t < 0, jnp.maximum(p_in, (p_h - cam) / t), p_in)
+    depth_hit = jnp.where(t < 0, jnp.maximum(p_in, (p_h - cam) * (1.0 / t)), p_in)
     raw = jnp.where(surface, depth_hit, jnp.where(t < 0, d_floor, d_ceil))  # [H, W]
     seen = raw <= spec.max_depth_m
     label = jnp.where(surface & seen, p_key, 0)
 
     plane_shade = 1.0 - 0.6 * jnp.clip(jnp.where(t < 0, d_floor, d_ceil) / spec.max_depth_m, 0.0, 1.0)
-    plane_rgb = jnp.where(t[..., None] < 0, jnp.asarray(FLOOR_RGB, jnp.float32),
-                          jnp.asarray(CEILING_RGB, jnp.float32)) * plane_shade[..., None]  # [H, 1, 3]
-    surf_rgb = ((p_rgb[..., None] >> jnp.array([16, 8, 0], jnp.int32)) & 255).astype(jnp.float32)
-    colour = jnp.where(surface[..., None], surf_rgb, plane_rgb)
-    colour = jnp.where(seen[..., None], colour, jnp.asarray(FOG_RGB, jnp.float32))
+    plane = (jnp.where(t < 0, jnp.asarray(FLOOR_RGB, jnp.float32), jnp.asarray(CEILING_RGB, jnp.float32))
+             * plane_shade).astype(jnp.int32)  # [H, 3]
+    plane_rgb = (plane[:, 0:1] << 16) | (plane[:, 1:2] << 8) | plane[:, 2:3]  # [H, 1] 0xRRGGBB
+    fog = (FOG_RGB[0] << 16) | (FOG_RGB[1] << 8) | FOG_RGB[2]
+    packed_rgb = jnp.where(seen, jnp.where(surface, p_rgb, plane_rgb), fog)  # [H, W]
+    colour = (packed_rgb[..., None] >> jnp.array([16, 8, 0], jnp.int32)) & 255
     return Views(
         rgb=colour.astype(jnp.uint8),
         depth=jnp.clip(raw, spec.min_depth_m, spec.max_depth_m).astype(jnp.float32),
