@@ -12,6 +12,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
 from reference_fusion import synthetic_observation, view_cone_numpy  # noqa: E402
@@ -119,3 +121,33 @@ def test_batched_equals_loop_jit_equals_eager_no_retrace():
 
     state = traced(init_map(SPEC), score[0], depth[0], pose[0])
     traced(state, score[1], depth[1], pose[1]).value.block_until_ready()
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    pose=st.tuples(st.floats(-7, 7), st.floats(-7, 7), st.floats(-7, 7)),
+    seed=st.integers(0, 2**31 - 1),
+    score=st.one_of(st.floats(-1, 1), st.just(float("nan")), st.just(float("inf"))),
+    mode=st.sampled_from(["decay", "confidence"]),
+)
+def test_property_finite_and_bounded(pose, seed, score, mode):
+    rng = np.random.default_rng(seed)
+    depth = rng.uniform(0.0, SPEC.max_depth_m + 1.0, (SPEC.height, SPEC.width)).astype(np.float32)
+    bad = rng.random(depth.shape) < 0.3
+    depth[bad] = rng.choice(np.array([0.0, np.nan, np.inf, -1.0], np.float32), int(bad.sum()))
+    pose = np.array(pose, np.float32)
+    first = UPDATE(SPEC, init_map(SPEC), 0.5, *_room(rng), 0.1, mode)
+    out = UPDATE(SPEC, first, score, depth, pose, 0.1, mode)
+    value, conf = np.asarray(out.value), np.asarray(out.confidence)
+    assert np.isfinite(value).all() and np.isfinite(conf).all()
+    assert (conf >= 0).all() and (conf <= 1 + 1e-6).all()
+    if np.isfinite(score):  # the first step left 0 or 0.5; decay: s + 0.9 V; confidence: a weighted mean
+        hi = 0.9 * 0.5 + max(score, 0.0) if mode == "decay" else max(score, 0.5)
+        assert value.min() >= min(score, 0.0) - 1e-5 and value.max() <= hi + 1e-5
+    else:
+        assert value.max() <= 0.5 + 1e-6
+
+
+def _room(rng):
+    depth, _, pose = synthetic_observation(SPEC, rng)
+    return depth, pose
