@@ -1,0 +1,181 @@
+"""Benchmark the map ops against per-env numpy/OpenCV/scikit-fmm and torch-batched references.
+
+    .venv/bin/python scripts/bench_maps.py --json bench_maps.json [--batches 1 8 32] [--repeats 3]
+
+Env-steps/s (maps processed per second) of each implementation, interleaved on the same inputs
+(600 x 600 maps): every repeat times every implementation once, in turn; medians over repeats.
+
+* frontiers: ``jax_vmap`` (jit(vmap(frontiers)) on the batch), ``jax_loop`` (jit(frontiers)
+  called per map), ``numpy`` (cv2.erode + connectedComponentsWithStats + moments per map, as
+  VLFM / L3MVN), ``torch`` (batched max-pool edge map, then OpenCV components per map, L3MVN).
+* geodesic (apartments and mazes): ``jax_vmap``, ``jax_loop``, ``numpy`` (scikit-fmm order 2,
+  SemExp's FMMPlanner), ``torch`` (batched Bellman-Ford relaxation; batch 1 apartments only: it
+  needs about as many full-map iterations as the longest path, minutes at larger batches).
+* fusion: merged from scripts/bench_maps_fusion.py's ``bench_fusion`` when that file exists.
+
+``speedup_vs_numpy`` / ``speedup_vs_torch`` hold each JAX variant's ratio per op and batch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
+
+from objnav_jax.maps.frontiers import frontiers  # noqa: E402
+from objnav_jax.maps.planning import geodesic_distance  # noqa: E402
+from reference_planning import frontiers_cv2, frontiers_torch, geodesic_skfmm, geodesic_torch  # noqa: E402
+from tests.maps.synthetic_maps import apartment, explored_from_views, maze, random_goal  # noqa: E402
+
+SIZE = 600
+
+
+def _block(tree) -> None:
+    jax.block_until_ready(tree)
+
+
+def _interleaved(impls: dict, repeats: int) -> dict:
+    """{name: [seconds per call]}: each repeat runs every implementation once, in turn."""
+    times: dict = {name: [] for name in impls}
+    for _ in range(repeats):
+        for name, fn in impls.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return times
+
+
+def _summary(times: dict, batch: int) -> dict:
+    out: dict = {"impls": {}}
+    for name, ts in times.items():
+        med = statistics.median(ts)
+        out["impls"][name] = {"median_s": med, "env_steps_per_s": batch / med, "runs": len(ts)}
+    rate = {name: v["env_steps_per_s"] for name, v in out["impls"].items()}
+    for ref in ("numpy", "torch"):
+        if ref in rate:
+            out[f"speedup_vs_{ref}"] = {n: r / rate[ref] for n, r in rate.items() if n.startswith("jax")}
+    return out
+
+
+def _frontier_inputs(batch: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    free, explored = [], []
+    for _ in range(batch):
+        trav = apartment(rng, SIZE, SIZE)
+        ex = explored_from_views(rng, trav, views=int(rng.integers(4, 12)), radius=60)
+        free.append(trav & ex)
+        explored.append(ex)
+    return np.stack(free), np.stack(explored)
+
+
+def bench_frontiers(batches, repeats: int, seed: int) -> dict:
+    single = jax.jit(frontiers)
+    batched = jax.jit(jax.vmap(frontiers))
+    out = {}
+    for batch in batches:
+        free, explored = _frontier_inputs(batch, seed + batch)
+        jf, je = jax.device_put(free), jax.device_put(explored)
+        tf, te = torch.from_numpy(free), torch.from_numpy(explored)
+        _block(batched(jf, je))
+        _block(single(jf[0], je[0]))
+        impls = {
+            "jax_vmap": lambda: _block(batched(jf, je)),
+            "jax_loop": lambda: _block([single(jf[b], je[b]) for b in range(batch)]),
+            "numpy": lambda: [frontiers_cv2(free[b], explored[b]) for b in range(batch)],
+            "torch": lambda: frontiers_torch(tf, te),
+        }
+        out[str(batch)] = _summary(_interleaved(impls, repeats), batch)
+        ours = batched(jf, je)
+        _, sizes = frontiers_cv2(free[0], explored[0])
+        out[str(batch)]["equal_to_opencv"] = bool(np.array_equal(np.asarray(ours.sizes[0][: len(sizes)]), sizes))
+        out[str(batch)]["frontier_cells_mean"] = float(np.mean(np.asarray(ours.num_cells)))
+    return out
+
+
+def _geodesic_inputs(kind: str, batch: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    make = apartment if kind == "apartment" else maze
+    trav = [make(rng, SIZE, SIZE) for _ in range(batch)]
+    goal = [random_goal(rng, t, radius=2) for t in trav]
+    return np.stack(trav), np.stack(goal)
+
+
+def bench_geodesic(kind: str, batches, repeats: int, seed: int) -> dict:
+    single = jax.jit(geodesic_distance)
+    batched = jax.jit(jax.vmap(geodesic_distance))
+    out = {}
+    for batch in batches:
+        trav, goal = _geodesic_inputs(kind, batch, seed + batch)
+        jt, jg = jax.device_put(trav), jax.device_put(goal)
+        _block(batched(jt, jg))
+        _block(single(jt[0], jg[0]))
+        impls = {
+            "jax_vmap": lambda: _block(batched(jt, jg)),
+            "jax_loop": lambda: _block([single(jt[b], jg[b]) for b in range(batch)]),
+            "numpy": lambda: [geodesic_skfmm(trav[b], goal[b], order=2) for b in range(batch)],
+        }
+        if kind == "apartment" and batch == 1:
+            tt, tg = torch.from_numpy(trav), torch.from_numpy(goal)
+            impls["torch"] = lambda: geodesic_torch(tt, tg)
+        out[str(batch)] = _summary(_interleaved(impls, repeats if batch < 32 or kind == "apartment" else 1), batch)
+        ours = np.asarray(single(jt[0], jg[0]))
+        ref = geodesic_skfmm(trav[0], goal[0], order=1)
+        reach = np.isfinite(ref)
+        out[str(batch)]["max_rel_diff_vs_skfmm_order1"] = float(
+            np.max(np.abs(ours[reach] - ref[reach]) / np.maximum(ref[reach], 1.0)))
+        out[str(batch)]["same_reachable_set"] = bool(np.array_equal(np.isfinite(ours), reach))
+    return out
+
+
+def bench_fusion_if_present(batches, repeats: int, seed: int) -> dict:
+    if not (ROOT / "scripts" / "bench_maps_fusion.py").exists():
+        return {"skipped": "scripts/bench_maps_fusion.py not found"}
+    from bench_maps_fusion import bench_fusion
+
+    return bench_fusion(batch_sizes=tuple(batches), repeats=repeats, seed=seed)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", type=Path, required=True, help="output file")
+    ap.add_argument("--batches", type=int, nargs="+", default=[1, 8, 32])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--ops", nargs="+", default=["fusion", "frontiers", "geodesic_apartment", "geodesic_maze"])
+    args = ap.parse_args(argv)
+    result = {
+        "map": [SIZE, SIZE],
+        "batches": args.batches,
+        "repeats": args.repeats,
+        "device": jax.devices()[0].device_kind,
+        "jax": jax.__version__,
+        "torch_threads": torch.get_num_threads(),
+    }
+    for op in args.ops:
+        t0 = time.perf_counter()
+        if op == "fusion":
+            result[op] = bench_fusion_if_present(args.batches, args.repeats, args.seed)
+        elif op == "frontiers":
+            result[op] = bench_frontiers(args.batches, args.repeats, args.seed)
+        elif op.startswith("geodesic_"):
+            result[op] = bench_geodesic(op.split("_", 1)[1], args.batches, args.repeats, args.seed)
+        else:
+            ap.error(f"unknown op {op}")
+        print(f"{op}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+        args.json.write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
