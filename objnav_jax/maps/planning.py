@@ -40,8 +40,8 @@ _STOP, _MOVE_FORWARD, _TURN_LEFT, _TURN_RIGHT = 0, 1, 2, 3
 # Stand-in for +inf inside the sweeps: keeps the quadratic update free of inf - inf.
 _BIG = np.float32(1e10)
 
-# Cap on sweep rounds (4 directional sweeps each). Apartments converge in under ~10 rounds,
-# 600 x 600 mazes in about 100; a field still changing after the cap is an upper bound.
+# Cap on sweep rounds (4 directional sweeps each). 600 x 600 apartments converge in ~5-10
+# rounds, mazes in ~30-40; a field still changing after the cap is an upper bound.
 DEFAULT_MAX_ROUNDS = 1000
 
 
@@ -119,22 +119,20 @@ def traversible(spec, state, dilation_cells: int, unexplored_traversible: bool =
 
 
 @lru_cache(maxsize=None)
-def _skew_tables(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Index tables of the anti-diagonal layouts of an n x m grid (numpy, built once per shape).
+def _cyclic_tables(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Index tables of the cyclic anti-diagonal layouts of an n x m grid (numpy, once per shape).
 
-    Layout A holds cell (i, d - i) at [d, i], d = 0 .. n + m - 2; layout B holds cell
-    (i, m - 1 - (d - i)) (the column-flipped grid). Returns the flat grid index of every A slot
-    (clipped), its validity, and for each slot of one layout the flat slot of the same cell in
-    the other (the same table both ways)."""
-    d = np.arange(n + m - 1)[:, None]
+    Layout A holds cell (i, (k - i) mod m) at slot [k, i], k < m: every cell once, no padding.
+    Layout B is layout A of the column-flipped grid. Returns the flat grid index of each A slot,
+    the flat slot of the same cell in the other layout (an involution: the same table both
+    ways) and the flat A slot of each grid cell."""
+    k = np.arange(m)[:, None]
     i = np.arange(n)[None, :]
-    j = d - i
-    valid = (j >= 0) & (j < m)
-    jc = np.clip(j, 0, m - 1)
-    grid_a = (i * m + jc).astype(np.int32)
-    # B slot (d, i) holds column m - 1 - j; in A that cell sits on diagonal i + m - 1 - j.
-    flip = ((i + m - 1 - jc) * n + i).astype(np.int32)  # d -> 2i + m - 1 - d is its own inverse
-    return grid_a, valid, flip
+    grid_of_a = (i * m + (k - i) % m).astype(np.int32)
+    flip = (((2 * i - k - 1) % m) * n + i).astype(np.int32)
+    rows, cols = np.arange(n)[:, None], np.arange(m)[None, :]
+    a_of_grid = (((rows + cols) % m) * n + rows).astype(np.int32)
+    return grid_of_a, flip, a_of_grid
 
 
 def _eikonal(ax: jnp.ndarray, ay: jnp.ndarray) -> jnp.ndarray:
@@ -145,39 +143,44 @@ def _eikonal(ax: jnp.ndarray, ay: jnp.ndarray) -> jnp.ndarray:
 
 
 def _sweep(values: jnp.ndarray, active: jnp.ndarray, reverse: bool, unroll: int) -> jnp.ndarray:
-    """One Gauss-Seidel sweep over the anti-diagonals of a layout [D, n] (forward or reverse).
+    """One Gauss-Seidel sweep over the rows k of a cyclic layout [m, n], forward or reverse.
 
-    Slot [d, i] has its column neighbours at [d -+ 1, i] and its row neighbours at
-    [d - 1, i - 1] and [d + 1, i + 1]; cells of one diagonal are independent, so the sweep is a
-    scan over d carrying the freshly updated previous diagonal."""
-    big_row = jnp.full(values.shape[1:], _BIG, jnp.float32)
-    big_col = jnp.full((1,), _BIG, jnp.float32)
-    if reverse:
-        other = jnp.concatenate([big_row[None], values[:-1]], axis=0)  # old diagonal d - 1
-    else:
-        other = jnp.concatenate([values[1:], big_row[None]], axis=0)  # old diagonal d + 1
+    Slot [k, i] (cell (i, j), j = (k - i) mod m) has its column neighbours (i, j -+ 1) at
+    [k -+ 1, i] (none across the wrap, j = 0 or m - 1) and its row neighbours (i -+ 1, j) at
+    [k -+ 1, i -+ 1]. Cells of one row are independent: the sweep is a scan over k carrying the
+    freshly updated previous row; the first step reads the wrapped row's old values (so
+    information crosses the wrap one sweep late)."""
+    m, n = values.shape
+    big = jnp.full((1,), _BIG, jnp.float32)
+    slot = jnp.arange(n, dtype=jnp.int32)
+    other = jnp.roll(values, 1 if reverse else -1, axis=0)  # old row k - 1 (reverse) or k + 1
 
     def body(done, xs):
-        cur, old, act = xs
-        if reverse:  # done = new d + 1: row neighbours done[i + 1] and old[i - 1]
-            ay = jnp.minimum(jnp.concatenate([done[1:], big_col]), jnp.concatenate([big_col, old[:-1]]))
-        else:  # done = new d - 1: row neighbours done[i - 1] and old[i + 1]
-            ay = jnp.minimum(jnp.concatenate([big_col, done[:-1]]), jnp.concatenate([old[1:], big_col]))
-        new = jnp.where(act, jnp.minimum(cur, _eikonal(jnp.minimum(done, old), ay)), cur)
+        cur, old, act, k = xs
+        col = jnp.mod(k - slot, m)
+        if reverse:  # done = new row k + 1
+            ax = jnp.minimum(jnp.where(col < m - 1, done, _BIG), jnp.where(col > 0, old, _BIG))
+            ay = jnp.minimum(jnp.concatenate([done[1:], big]), jnp.concatenate([big, old[:-1]]))
+        else:  # done = new row k - 1
+            ax = jnp.minimum(jnp.where(col > 0, done, _BIG), jnp.where(col < m - 1, old, _BIG))
+            ay = jnp.minimum(jnp.concatenate([big, done[:-1]]), jnp.concatenate([old[1:], big]))
+        new = jnp.where(act, jnp.minimum(cur, _eikonal(ax, ay)), cur)
         return new, new
 
-    _, out = jax.lax.scan(body, big_row, (values, other, active), reverse=reverse, unroll=unroll)
+    ks = jnp.arange(m, dtype=jnp.int32)
+    first = values[0] if reverse else values[-1]
+    _, out = jax.lax.scan(body, first, (values, other, active, ks), reverse=reverse, unroll=unroll)
     return out
 
 
 def _settled(values: jnp.ndarray, active: jnp.ndarray) -> jnp.ndarray:
-    """bool []: no active slot of a layout [D, n] would drop under one Jacobi update (fixed point)."""
-    big_row = jnp.full((1, values.shape[1]), _BIG, jnp.float32)
-    big_col = jnp.full((values.shape[0] + 2, 1), _BIG, jnp.float32)
-    pad = jnp.concatenate([big_row, values, big_row], axis=0)
-    pad = jnp.concatenate([big_col, pad, big_col], axis=1)  # [D + 2, n + 2]
-    ax = jnp.minimum(pad[:-2, 1:-1], pad[2:, 1:-1])
-    ay = jnp.minimum(pad[:-2, :-2], pad[2:, 2:])
+    """bool []: no active slot of a cyclic layout [m, n] would drop under one Jacobi update."""
+    m, n = values.shape
+    col = jnp.mod(jnp.arange(m, dtype=jnp.int32)[:, None] - jnp.arange(n, dtype=jnp.int32)[None, :], m)
+    prev, nxt = jnp.roll(values, 1, axis=0), jnp.roll(values, -1, axis=0)
+    ax = jnp.minimum(jnp.where(col > 0, prev, _BIG), jnp.where(col < m - 1, nxt, _BIG))
+    big = jnp.full((m, 1), _BIG, jnp.float32)
+    ay = jnp.minimum(jnp.concatenate([big, prev[:, :-1]], axis=1), jnp.concatenate([nxt[:, 1:], big], axis=1))
     return ~jnp.any(active & (_eikonal(ax, ay) < values))
 
 
@@ -199,7 +202,7 @@ def geodesic_distance(
     non-goal cells and cells not connected to a goal are +inf.
 
     Fast sweeping: each loop step is a half round, two Gauss-Seidel sweeps (forward and back)
-    over the anti-diagonals of one layout, then the grid's columns flip (the other two sweep
+    over the wrapped anti-diagonals of one cyclic layout (no padding), then the columns flip (the other two sweep
     orders come next). The update only lowers values; the loop (``lax.while_loop``) ends at the
     fixed point: when one Jacobi update of the whole grid would lower nothing, or when two half
     rounds in a row changed nothing, or after ``max_rounds`` rounds."""
@@ -208,10 +211,9 @@ def geodesic_distance(
     if trav.ndim != 2 or trav.shape != goal.shape:
         raise UserError(f"geodesic_distance: need two [N, M] grids, got {trav.shape} and {goal.shape}")
     n, m = trav.shape
-    grid_a, valid, flip = _skew_tables(n, m)
-    valid = jnp.asarray(valid)
-    active = jnp.where(valid, (trav & ~goal).reshape(-1)[grid_a], False)
-    init = jnp.where(valid & goal.reshape(-1)[grid_a], jnp.float32(0.0), _BIG).astype(jnp.float32)
+    grid_of_a, flip, a_of_grid = _cyclic_tables(n, m)
+    active = (trav & ~goal).reshape(-1)[grid_of_a]
+    init = jnp.where(goal.reshape(-1)[grid_of_a], jnp.float32(0.0), _BIG).astype(jnp.float32)
 
     def half_round(state):
         values, act, other_act, steps, _, changed = state
@@ -230,9 +232,7 @@ def geodesic_distance(
     values, _, _, steps, _, _ = jax.lax.while_loop(not_done, half_round, state)
     # After an odd number of half rounds the values are in the flipped layout.
     values = jnp.where(steps % 2 == 1, values.reshape(-1)[flip].reshape(values.shape), values)
-    rows = np.arange(n)[:, None]
-    cols = np.arange(m)[None, :]
-    dist = values.reshape(-1)[((rows + cols) * n + rows).astype(np.int32)]  # cell (i, j) at A slot (i + j, i)
+    dist = values.reshape(-1)[a_of_grid]
     return jnp.where(dist >= 0.5 * _BIG, jnp.float32(jnp.inf), dist).astype(jnp.float32)
 
 
