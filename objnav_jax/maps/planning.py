@@ -202,8 +202,8 @@ def geodesic_distance(
     non-goal cells and cells not connected to a goal are +inf.
 
     Fast sweeping: each loop step is a half round, two Gauss-Seidel sweeps (forward and back)
-    over the wrapped anti-diagonals of one cyclic layout (no padding), then the columns flip (the other two sweep
-    orders come next). The update only lowers values; the loop (``lax.while_loop``) ends at the
+    over the wrapped anti-diagonals of one cyclic layout (no padding), then the columns flip
+    (the other two sweep orders come next). The update only lowers values; the loop (``lax.while_loop``) ends at the
     fixed point: when one Jacobi update of the whole grid would lower nothing, or when two half
     rounds in a row changed nothing, or after ``max_rounds`` rounds."""
     trav = jnp.asarray(traversible, jnp.bool_)
