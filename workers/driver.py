@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import ray
-from ray.exceptions import RayError
+from ray.exceptions import RayActorError, RayError
 
 from objnav_jax.config import Config, dump_config
 from objnav_jax.errors import UserError
@@ -140,6 +140,7 @@ class WorkerStats:
     env_steps: int = 0
     failures: int = 0  # unfinished episode sets lost to a death or an exception
     restarts: int = 0
+    probe_failures: int = 0  # failed calls in a row while waiting for a restart
     pids: list[int] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
 
@@ -251,10 +252,17 @@ class _Driver:
         try:
             info = ray.get(ref)
         except RayError as err:
-            self.dead.add(i)
-            self.stats[i].errors.append(_first_line(err))
-            self._fail(i, f"{type(err).__name__}: worker {i} is gone (out of restarts)")
+            self.stats[i].probe_failures += 1
+            budget = self.cfg.ray.max_worker_restarts
+            permanent = getattr(err, "actor_init_failed", False) or not isinstance(err, RayActorError)
+            if permanent or self.stats[i].probe_failures > (budget if budget >= 0 else 100):
+                self.dead.add(i)
+                self.stats[i].errors.append(_first_line(err))
+                self._fail(i, f"{type(err).__name__}: worker {i} is gone")
+            else:  # it may be restarting: ask again
+                self.probes[self.workers[i].info.remote()] = i
             return
+        self.stats[i].probe_failures = 0
         pids = self.stats[i].pids
         if not pids or pids[-1] != info["pid"]:
             self.stats[i].restarts += bool(pids)
