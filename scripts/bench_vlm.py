@@ -74,17 +74,17 @@ def _run(vlm, prompt: str, requests: list[tuple], batch: int, callers: int, max_
 
     with _server(vlm, batch, max_wait_ms) as models:
         threads = [threading.Thread(target=caller, args=(models,)) for _ in range(callers)]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for t in threads:
             t.start()
         for t in threads:
             t.join()
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         st = models.stats()["select_frontier"]
     return {
         "rps": len(requests) / wall,
+        "per_cpu_s": len(requests) / cpu,
         "mean_batch_size": st["mean_batch_size"],
-        "model_time_s": st["model_time_s"],
     }
 
 
@@ -141,6 +141,10 @@ def main() -> None:
             "speedup_median_of_rounds": statistics.median(
                 x["rps"] / b["rps"] for x, b in zip(rs, runs["one_at_a_time"])
             ),
+            # requests per CPU-second of this process: less sensitive to other load on the machine
+            "median_requests_per_cpu_s": statistics.median(x["per_cpu_s"] for x in rs),
+            "cpu_speedup_vs_one_at_a_time": statistics.median(x["per_cpu_s"] for x in rs)
+            / statistics.median(x["per_cpu_s"] for x in runs["one_at_a_time"]),
             "mean_batch_size": statistics.median(x["mean_batch_size"] for x in rs),
             "requests_per_s_runs": [round(x["rps"], 2) for x in rs],
         }

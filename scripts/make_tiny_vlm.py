@@ -39,8 +39,9 @@ def _corpus() -> list[str]:
     return lines
 
 
-def train_tokenizer(vocab_size: int = 512):
-    """A byte-level BPE ``PreTrainedTokenizerFast`` with LLaVA's special tokens."""
+def train_tokenizer(vocab_size: int = 1024):
+    """A byte-level BPE ``PreTrainedTokenizerFast`` with LLaVA's special tokens. 1024 tokens cut
+    the frontier prompt into ~140 tokens (512 gave ~220), nearer a real 32k-token vocabulary."""
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
     from transformers import PreTrainedTokenizerFast
 
