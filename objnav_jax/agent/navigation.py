@@ -26,6 +26,7 @@ __all__ = ["NavParams", "PLAN_SCALE", "PLAN_SIZES", "GOAL_AGENT", "GOAL_POINT", 
 PLAN_SCALE = 2  # fine cells per coarse cell along each axis
 PLAN_SIZES = (64, 96, 128, 192)  # coarse crop sides tried in order (the full map is appended)
 GOAL_POINT, GOAL_TARGET, GOAL_AGENT = 0, 1, 2  # what a field is rooted at
+AGENT_FREE_CELLS = 2.0  # coarse cells around the agent that are always traversible
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ class NavParams:
             scale=s,
             sizes=sizes,
             coarse_shape=coarse,
-            dilation_cells=round(cfg.agent.planner_dilation_m / spec.resolution_m),
+            dilation_cells=int(cfg.agent.planner_dilation_m / spec.resolution_m),  # floor: min-pooling narrows too
             goal_radius=max(1, round(cfg.agent.goal_reached_m / res / 2)),
             planner=planner,
         )
@@ -135,7 +136,11 @@ def plan_field(
     rows = jnp.arange(size, dtype=jnp.float32)[:, None]
     cols = jnp.arange(size, dtype=jnp.float32)[None, :]
     agent_c = agent_cell / s - origin
-    near_agent = (jnp.abs(rows + 0.5 - agent_c[0]) <= 1.0) & (jnp.abs(cols + 0.5 - agent_c[1]) <= 1.0)
+    # the agent stands where it is: its neighbourhood is free even where dilated obstacles or
+    # collision marks cover it (else a tight spot leaves no way out)
+    near_agent = (jnp.abs(rows + 0.5 - agent_c[0]) <= AGENT_FREE_CELLS) & (
+        jnp.abs(cols + 0.5 - agent_c[1]) <= AGENT_FREE_CELLS
+    )
     trav = trav | near_agent
     goal_c = goal / s - origin
     disk = (rows + 0.5 - goal_c[0]) ** 2 + (cols + 0.5 - goal_c[1]) ** 2 <= float(nav.goal_radius) ** 2

@@ -52,6 +52,7 @@ class _Running:
     metrics: EpisodeMetrics
     t0: float
     trajectory: list = field(default_factory=list)
+    start_pose: list = field(default_factory=list)  # episode frame (x, y, theta) after reset
     poses: list = field(default_factory=list)
     collisions: int = 0
     frames: list = field(default_factory=list)
@@ -215,6 +216,7 @@ class BatchEvaluator:
         metrics = EpisodeMetrics(self.cfg.sim.max_steps)
         metrics.reset(pos, float(env.distances_to_goal()[slot]), float(env.distances_to_objects()[slot]))
         run = _Running(ep, index, tries, metrics, time.perf_counter(), [pos.tolist()])
+        run.start_pose = np.asarray(env.observe().pose[slot]).tolist()
         agent.reset_slots([slot], [ep])
         running[slot] = run
 
