@@ -32,10 +32,11 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
 
-from objnav_jax.maps.frontiers import frontiers  # noqa: E402
-from objnav_jax.maps.planning import geodesic_distance  # noqa: E402
-from reference_planning import frontiers_cv2, frontiers_torch, geodesic_skfmm, geodesic_torch  # noqa: E402
-from tests.maps.synthetic_maps import apartment, explored_from_views, maze, random_goal  # noqa: E402
+from reference_planning import frontiers_cv2, frontiers_torch, geodesic_skfmm, geodesic_torch
+
+from objnav_jax.maps.frontiers import frontiers
+from objnav_jax.maps.planning import geodesic_distance
+from tests.maps.synthetic_maps import apartment, explored_from_views, maze, random_goal
 
 SIZE = 600
 
@@ -89,10 +90,10 @@ def bench_frontiers(batches, repeats: int, seed: int) -> dict:
         _block(batched(jf, je))
         _block(single(jf[0], je[0]))
         impls = {
-            "jax_vmap": lambda: _block(batched(jf, je)),
-            "jax_loop": lambda: _block([single(jf[b], je[b]) for b in range(batch)]),
-            "numpy": lambda: [frontiers_cv2(free[b], explored[b]) for b in range(batch)],
-            "torch": lambda: frontiers_torch(tf, te),
+            "jax_vmap": lambda jf=jf, je=je: _block(batched(jf, je)),
+            "jax_loop": lambda jf=jf, je=je: _block([single(f, e) for f, e in zip(jf, je, strict=True)]),
+            "numpy": lambda f=free, e=explored: [frontiers_cv2(*fe) for fe in zip(f, e, strict=True)],
+            "torch": lambda tf=tf, te=te: frontiers_torch(tf, te),
         }
         out[str(batch)] = _summary(_interleaved(impls, repeats), batch)
         ours = batched(jf, je)
@@ -120,14 +121,15 @@ def bench_geodesic(kind: str, batches, repeats: int, seed: int) -> dict:
         _block(batched(jt, jg))
         _block(single(jt[0], jg[0]))
         impls = {
-            "jax_vmap": lambda: _block(batched(jt, jg)),
-            "jax_loop": lambda: _block([single(jt[b], jg[b]) for b in range(batch)]),
-            "numpy": lambda: [geodesic_skfmm(trav[b], goal[b], order=2) for b in range(batch)],
+            "jax_vmap": lambda jt=jt, jg=jg: _block(batched(jt, jg)),
+            "jax_loop": lambda jt=jt, jg=jg: _block([single(t, g) for t, g in zip(jt, jg, strict=True)]),
+            "numpy": lambda t=trav, g=goal: [geodesic_skfmm(*tg, order=2) for tg in zip(t, g, strict=True)],
         }
         if kind == "apartment" and batch == 1:
             tt, tg = torch.from_numpy(trav), torch.from_numpy(goal)
-            impls["torch"] = lambda: geodesic_torch(tt, tg)
-        out[str(batch)] = _summary(_interleaved(impls, repeats if batch < 32 or kind == "apartment" else 1), batch)
+            impls["torch"] = lambda tt=tt, tg=tg: geodesic_torch(tt, tg)
+        runs = repeats if kind == "apartment" else max(1, repeats - 2)  # mazes: ~1 s per map
+        out[str(batch)] = _summary(_interleaved(impls, runs), batch)
         ours = np.asarray(single(jt[0], jg[0]))
         ref = geodesic_skfmm(trav[0], goal[0], order=1)
         reach = np.isfinite(ref)

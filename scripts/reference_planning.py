@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import numpy.ma as ma
 import skfmm
 import torch
 import torch.nn.functional as F
+from numpy import ma
 
 __all__ = [
     "frontier_cells_cv2",

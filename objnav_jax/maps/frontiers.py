@@ -138,6 +138,19 @@ def _labels(neighbours: jnp.ndarray) -> jnp.ndarray:
     return parent
 
 
+def _top_k(key: jnp.ndarray, k: int) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """(values, indices) i32 [k] of the k largest of ``key`` i32 [C] (distinct values), largest
+    first: k argmax passes (several times faster than lax.top_k for k << C on XLA:CPU)."""
+    def body(i, state):
+        rest, vals, idx = state
+        j = jnp.argmax(rest).astype(jnp.int32)
+        return rest.at[j].set(jnp.iinfo(jnp.int32).min), vals.at[i].set(rest[j]), idx.at[i].set(j)
+
+    init = (key, jnp.zeros(k, jnp.int32), jnp.zeros(k, jnp.int32))
+    _, vals, idx = jax.lax.fori_loop(0, k, body, init)
+    return vals, idx
+
+
 def frontiers(
     free: jnp.ndarray,
     explored: jnp.ndarray,
@@ -171,7 +184,7 @@ def frontiers(
     sum_col = jax.ops.segment_sum(col * weight, lab, num_segments=cap)
     keep = in_list & (lab == ids) & (sizes >= min_size)
     key = jnp.where(keep, sizes * cap + (cap - 1 - ids), -1)  # size desc, then first cell
-    top, order = jax.lax.top_k(key, max_frontiers)
+    top, order = _top_k(key, max_frontiers)
     valid = top >= 0
     size_k = jnp.where(valid, sizes[order], 0).astype(jnp.int32)
     denom = jnp.maximum(size_k, 1).astype(jnp.float32)

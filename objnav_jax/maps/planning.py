@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import jax
 import jax.numpy as jnp
@@ -48,7 +48,7 @@ DEFAULT_MAX_ROUNDS = 1000
 # ----------------------------------------------------------------------------- traversible
 
 
-@lru_cache(maxsize=None)
+@cache
 def disk_offsets(radius_cells: int) -> tuple[tuple[int, int], ...]:
     """(d_row, d_col) with d_row^2 + d_col^2 <= r^2: skimage.morphology.disk(r), SemExp's kernel."""
     r = int(radius_cells)
@@ -118,7 +118,7 @@ def traversible(spec, state, dilation_cells: int, unexplored_traversible: bool =
 # ----------------------------------------------------------------------------- geodesic distance
 
 
-@lru_cache(maxsize=None)
+@cache
 def _cyclic_tables(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Index tables of the cyclic anti-diagonal layouts of an n x m grid (numpy, once per shape).
 

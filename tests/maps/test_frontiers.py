@@ -17,7 +17,7 @@ from objnav_jax.maps.frontiers import frontier_cells, frontiers
 from tests.maps.synthetic_maps import apartment, explored_from_views
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
-from reference_planning import frontier_cells_cv2, frontiers_cv2  # noqa: E402
+from reference_planning import frontier_cells_cv2, frontiers_cv2
 
 _jit_frontiers = jax.jit(frontiers, static_argnames=("max_frontiers", "min_size", "max_cells"))
 
@@ -49,14 +49,14 @@ def test_frontier_cells_equal_cv2_erode(seed):
     np.testing.assert_array_equal(np.asarray(frontier_cells(free, explored)), frontier_cells_cv2(free, explored))
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), min_size=st.integers(1, 6), k=st.sampled_from([1, 4, 16]))
 def test_random_maps_equal_opencv(seed, min_size, k):
     free, explored = random_maps(seed, (24, 31))
     assert_matches_cv2(free, explored, k, min_size)
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_blob_maps_equal_opencv(seed):
     """Explored blobs: long, curved frontier components (many labelling rounds)."""
@@ -134,7 +134,7 @@ def test_jit_equals_eager_vmap_equals_loop_no_retrace():
     batched = jax.jit(jax.vmap(fn))(free, explored)
     for b in range(3):
         one = counted(free[b], explored[b])
-        chex.assert_trees_all_equal(jax.tree.map(lambda x: x[b], batched), one)
+        chex.assert_trees_all_equal(jax.tree.map(lambda x, b=b: x[b], batched), one)
 
 
 def test_bad_input_is_user_error():

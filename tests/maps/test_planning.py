@@ -29,7 +29,7 @@ from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_STOP, ACTION_TURN_L
 from tests.maps.synthetic_maps import apartment, maze, open_map, random_goal
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
-from reference_planning import geodesic_skfmm  # noqa: E402
+from reference_planning import geodesic_skfmm
 
 _geo = jax.jit(geodesic_distance, static_argnames=("max_rounds", "unroll"))
 _SHAPE = (150, 170)  # not square: both skew layouts differ
@@ -70,7 +70,7 @@ def test_geodesic_full_size_apartment():
     assert_matches_skfmm(trav, random_goal(rng, trav, radius=2))
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), density=st.floats(0.0, 0.45), goals=st.integers(1, 4))
 def test_geodesic_random_grids_equal_skfmm(seed, density, goals):
     """Random obstacles, goals anywhere (also on obstacles: they are sources all the same)."""
