@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from reference_fusion import TorchSemExpFusion, fuse_numpy, synthetic_observation  # noqa: E402
 
-from objnav_jax.maps.fusion import batched_fuse, fuse, merge_window, window_update  # noqa: E402
+from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window, merge_window, window_update  # noqa: E402
 from objnav_jax.maps.spec import MapSpec  # noqa: E402
 from objnav_jax.maps.state import init_map  # noqa: E402
 from objnav_jax.maps.value import batched_update_value, update_value  # noqa: E402
@@ -56,7 +56,9 @@ def _looped(spec: MapSpec, shape, splat):
 
 
 def _vmapped(spec: MapSpec):
-    return jax.jit(jax.vmap(partial(fuse, spec)), donate_argnums=0)
+    """Plain ``jax.vmap`` of the single-env update (without fuse's custom batching rule)."""
+    fn = partial(fuse_window, spec, shape=spec.window_shape, splat="set")
+    return jax.jit(jax.vmap(fn), donate_argnums=0)
 
 
 def _init_batch(spec: MapSpec, batch: int):

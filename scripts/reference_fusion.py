@@ -87,8 +87,11 @@ def fuse_numpy(spec: MapSpec, grid: np.ndarray, depth: np.ndarray, semantic: np.
     labelled = (label >= 1) & (label <= spec.num_channels - CATEGORY_OFFSET) & (height > spec.floor_band_m)
     grid[CATEGORY_OFFSET + label[labelled] - 1, row[labelled], col[labelled]] = 1
 
-    agent_r = int(math.floor(spec.rows // 2 - pose[1] / spec.resolution_m))
-    agent_c = int(math.floor(spec.cols // 2 + pose[0] / spec.resolution_m))
+    # the agent's cell in float32 with a multiply by 1 / res, as XLA computes it, so that poses
+    # on an exact cell boundary (y = 1.2 m) fall in the same cell
+    inv = np.float32(1.0 / spec.resolution_m)
+    agent_r = int(np.floor(np.float32(spec.rows // 2) - np.float32(pose[1]) * inv))
+    agent_c = int(np.floor(np.float32(spec.cols // 2) + np.float32(pose[0]) * inv))
     reach = int(math.ceil(spec.max_depth_m / math.cos(math.radians(spec.hfov_deg) / 2) / spec.resolution_m)) + 2
     box = (
         max(agent_r - reach, 0),

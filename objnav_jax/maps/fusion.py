@@ -1,7 +1,8 @@
 """Semantic map fusion (paper III.A): depth + semantic labels + pose -> top-down channels.
 
-One environment per call; ``jax.vmap`` it, or use :func:`batched_fuse`, which holds the
-batching choice. Each step touches only a window of ``spec.window_shape`` cells around the view
+One environment per call; ``jax.vmap`` it or call :func:`batched_fuse`: a custom batching
+rule (``jax.custom_batching.custom_vmap``) holds the batching choice, a ``fori_loop`` of
+in-place window updates over the batch. Each step touches only a window of ``spec.window_shape`` cells around the view
 cone (``lax.dynamic_slice`` / ``dynamic_update_slice``), so its cost does not grow with the map,
 plus one full-plane clear of the "current location" channel.
 
@@ -23,6 +24,7 @@ Channels only ever gain cells (max with the old map) except channel 2, cleared e
 
 from __future__ import annotations
 
+import functools
 from functools import partial
 from typing import Literal
 
@@ -137,33 +139,59 @@ def fuse_window(
     splat: Splat = "set",
 ) -> MapState:
     """:func:`fuse` with an explicit static window ``shape`` (the full map is ``(N, M)``) and
-    scatter flavour; both exist so the benchmark can compare them."""
+    scatter flavour, and no custom batching rule; these exist so the benchmark can compare them."""
     origin, new = window_update(spec, depth, semantic, pose, shape, splat)
     return state._replace(grid=merge_window(state.grid, (), origin, new))
+
+
+def _looped_fuse(spec: MapSpec, states: MapState, depth, semantic, pose) -> MapState:
+    """fuse over a leading batch axis as a ``fori_loop`` of in-place window updates."""
+
+    def body(i, grid):
+        origin, new = window_update(spec, depth[i], semantic[i], pose[i], spec.window_shape, "set")
+        return merge_window(grid, (i,), origin, new)
+
+    return states._replace(grid=lax.fori_loop(0, depth.shape[0], body, states.grid))
+
+
+@functools.lru_cache(maxsize=None)
+def _fuse_for(spec: MapSpec):
+    """fuse for one spec, with the batching rule that ``jax.vmap`` uses (the batching choice)."""
+
+    @jax.custom_batching.custom_vmap
+    def one(state, depth, semantic, pose):
+        return fuse_window(spec, state, depth, semantic, pose, spec.window_shape)
+
+    @one.def_vmap
+    def batched(axis_size, in_batched, state, depth, semantic, pose):
+        def lead(x, is_batched):
+            return x if is_batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
+
+        args = jax.tree_util.tree_map(lead, (state, depth, semantic, pose), tuple(in_batched))
+        out = _looped_fuse(spec, *args)
+        return out, jax.tree_util.tree_map(lambda _: True, out)
+
+    return one
 
 
 def fuse(spec: MapSpec, state: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray) -> MapState:
     """Fuse one observation into one environment's map.
 
     depth f32 [H, W] z-depth (m), semantic i32 [H, W] category ids (0 none), pose f32 [3]
-    (x, y, theta) in the episode frame -> the updated MapState (``grid`` only)."""
-    return fuse_window(spec, state, depth, semantic, pose, spec.window_shape)
+    (x, y, theta) in the episode frame -> the updated MapState (``grid`` only).
+
+    Under ``jax.vmap`` it runs as a ``fori_loop`` of in-place window updates over the batch
+    (a custom batching rule): on CPU 3-5x faster than vmapping the window slice / update,
+    which become batched gathers and scatters (docs/maps-fusion.md). Not differentiable."""
+    depth = jnp.asarray(depth, jnp.float32)
+    semantic = jnp.asarray(semantic, jnp.int32)
+    return _fuse_for(spec)(state, depth, semantic, jnp.asarray(pose, jnp.float32))
 
 
 @partial(jax.jit, static_argnums=0, donate_argnums=1)
-def _fuse_looped(spec: MapSpec, states: MapState, depth, semantic, pose) -> MapState:
-    def body(i, grid):
-        origin, new = window_update(spec, depth[i], semantic[i], pose[i], spec.window_shape, "set")
-        return merge_window(grid, (i,), origin, new)
-
-    grid = lax.fori_loop(0, depth.shape[0], body, states.grid)
-    return states._replace(grid=grid)
-
-
 def batched_fuse(
     spec: MapSpec, states: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray
 ) -> MapState:
     """Fuse a batch: states with a leading [B] axis, depth f32 [B, H, W], semantic i32 [B, H, W],
-    pose f32 [B, 3]. One jitted call, a ``fori_loop`` of in-place window updates (on CPU 3-4x
-    faster than ``jax.vmap(fuse)``, see docs/maps-fusion.md); ``states`` is donated."""
-    return _fuse_looped(spec, states, depth, semantic, pose)
+    pose f32 [B, 3]. ``jax.vmap(fuse)`` in one jitted call; ``states`` is donated."""
+    return jax.vmap(partial(fuse, spec))(states, depth, semantic, pose)
