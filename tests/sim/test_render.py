@@ -1,4 +1,4 @@
-"""Renderer vs a slow per-pixel reference ray-caster (3D rays marched in small steps)."""
+"""Renderer vs a slow per-pixel reference ray-caster (3D rays marched cell by cell)."""
 
 from __future__ import annotations
 
@@ -14,42 +14,55 @@ from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.render import RenderSpec, pack_scene, render_view
 from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, GRID_CELLS, cell_to_world, generate_scene, world_to_cell
 
-STEP_M = 0.01  # reference march step (z-depth)
+DEPTH_TOL_M = 2e-3
 
 
 def reference_render(scene, spec: RenderSpec, x: float, z: float, yaw: float):
-    """Per pixel: march the 3D ray in STEP_M z-depth steps until it is inside a column, below
-    the floor or above the ceiling. Returns depth f32 [H, W] (clipped), semantic, instance."""
+    """Slow reference: each pixel's 3D ray is marched through the column grid cell by cell
+    (Amanatides-Woo traversal of its floor projection); in each cell it hits the column's
+    front face if it enters below the top, the top if it leaves below it, the floor plane or
+    the ceiling plane. Returns depth f32 [H, W] (clipped), semantic, instance."""
     h, w, f, cam = spec.height, spec.width, spec.focal_px, spec.camera_height_m
     v, u = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
     xc = ((u + 0.5 - w / 2) / f).ravel()
-    tv = ((h / 2 - 0.5 - v) / f).ravel()
-    dx = -np.sin(yaw) + xc * np.cos(yaw)
-    dz = -np.cos(yaw) - xc * np.sin(yaw)
-    n_pix = h * w
-    depth = np.full(n_pix, np.inf)
-    sem = np.zeros(n_pix, np.int32)
-    inst = np.zeros(n_pix, np.int32)
-    todo = np.ones(n_pix, bool)
-    for d in np.arange(STEP_M, spec.max_depth_m + STEP_M, STEP_M):
-        idx = np.nonzero(todo)[0]
-        if not len(idx):
-            break
-        px, pz, py = x + d * dx[idx], z + d * dz[idx], cam + d * tv[idx]
-        row, col = world_to_cell(px, pz)
-        row, col = np.floor(row).astype(int), np.floor(col).astype(int)
-        inside = (row >= 0) & (row < GRID_CELLS) & (col >= 0) & (col < GRID_CELLS)
-        rc, cc = np.clip(row, 0, GRID_CELLS - 1), np.clip(col, 0, GRID_CELLS - 1)
-        hgt = np.where(inside, scene.height[rc, cc], CEILING_M)
-        column = (hgt > 0) & (py <= hgt)
-        plane = (py <= 0) | (py >= CEILING_M)
-        done = column | plane
-        depth[idx[done]] = d
-        sem[idx[done & column]] = np.where(inside, scene.category[rc, cc], 0)[done & column]
-        inst[idx[done & column]] = np.where(inside, scene.instance[rc, cc], 0)[done & column]
-        todo[idx[done]] = False
-    far = depth > spec.max_depth_m
-    sem[far], inst[far] = 0, 0
+    t = ((h / 2 - 0.5 - v) / f).ravel()  # height gained per metre of z-depth
+    gdx = (-np.sin(yaw) + xc * np.cos(yaw)) / CELL_M  # grid cells per metre of z-depth
+    gdz = (-np.cos(yaw) - xc * np.sin(yaw)) / CELL_M
+    gx0, gz0 = world_to_cell(x, z)[1], world_to_cell(x, z)[0]
+    ci = np.full(h * w, int(np.floor(gx0)))
+    ri = np.full(h * w, int(np.floor(gz0)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_max_x = np.where(gdx != 0, (ci + (gdx > 0) - gx0) / gdx, np.inf)
+        t_max_z = np.where(gdz != 0, (ri + (gdz > 0) - gz0) / gdz, np.inf)
+        dt_x, dt_z = np.abs(1 / gdx), np.abs(1 / gdz)
+    d_in = np.zeros(h * w)
+    depth = np.full(h * w, np.inf)
+    cell_hit = np.full(h * w, -1)
+    todo = np.ones(h * w, bool)
+    while todo.any():
+        k = np.nonzero(todo)[0]
+        d0, d1, tk = d_in[k], np.minimum(t_max_x[k], t_max_z[k]), t[k]
+        inside = (ri[k] >= 0) & (ri[k] < GRID_CELLS) & (ci[k] >= 0) & (ci[k] < GRID_CELLS)
+        lin = np.clip(ri[k], 0, GRID_CELLS - 1) * GRID_CELLS + np.clip(ci[k], 0, GRID_CELLS - 1)
+        hgt = np.where(inside, scene.height.ravel()[lin], CEILING_M)
+        y0, y1 = cam + tk * d0, cam + tk * d1
+        face = (hgt > 0) & (y0 <= hgt)
+        top = ~face & (hgt > 0) & (y1 <= hgt)
+        floor = ~face & ~top & (y1 <= 0)
+        ceil = ~face & ~top & (y1 >= CEILING_M)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dk = np.select([face, top, floor, ceil], [d0, (hgt - cam) / tk, -cam / tk, (CEILING_M - cam) / tk], np.inf)
+        done = face | top | floor | ceil | (d0 > spec.max_depth_m)
+        depth[k[done]] = dk[done]
+        cell_hit[k[done & (face | top) & inside]] = lin[done & (face | top) & inside]
+        todo[k[done]] = False
+        go_x = t_max_x[k] < t_max_z[k]
+        kx, kz = k[~done & go_x], k[~done & ~go_x]
+        d_in[kx], ci[kx], t_max_x[kx] = t_max_x[kx], ci[kx] + np.sign(gdx[kx]).astype(int), t_max_x[kx] + dt_x[kx]
+        d_in[kz], ri[kz], t_max_z[kz] = t_max_z[kz], ri[kz] + np.sign(gdz[kz]).astype(int), t_max_z[kz] + dt_z[kz]
+    seen = (cell_hit >= 0) & (depth <= spec.max_depth_m)
+    sem = np.where(seen, scene.category.ravel()[cell_hit.clip(0)], 0).astype(np.int32)
+    inst = np.where(seen, scene.instance.ravel()[cell_hit.clip(0)], 0).astype(np.int32)
     depth = np.clip(depth, spec.min_depth_m, spec.max_depth_m)
     return depth.reshape(h, w), sem.reshape(h, w), inst.reshape(h, w)
 
@@ -75,7 +88,7 @@ def test_matches_reference_raycaster(size, n_poses, scene_seed):
         ref_d, ref_s, ref_i = reference_render(scene, spec, float(x[i]), float(z[i]), float(yaw[i]))
         depth = np.asarray(views.depth[i])
         assert depth.shape == (size[1], size[0]) and depth.dtype == np.float32
-        depth_ok = np.abs(depth - ref_d) <= STEP_M + 2e-3
+        depth_ok = np.abs(depth - ref_d) <= DEPTH_TOL_M
         assert depth_ok.mean() >= 0.99, f"pose {i}: depth agrees on {depth_ok.mean():.4f}"
         assert (np.asarray(views.semantic[i]) == ref_s).mean() >= 0.99
         assert (np.asarray(views.instance[i]) == ref_i).mean() >= 0.99
