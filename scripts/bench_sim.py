@@ -3,8 +3,10 @@ semantic and instance images for the whole batch, host arrays out), after warm-u
 
     python scripts/bench_sim.py --json results/bench_sim.json
 
-Writes {"env_steps_per_s": {"<W>x<H>": {"<batch>": median}}, "config": {...}, ...}. Runs of
-different sizes are interleaved (round-robin over repeats) and the median is reported.
+Writes {"env_steps_per_s": {"<W>x<H>": {"<batch>": median}}, "env_steps_per_cpu_s": {...},
+"config": {...}, "load_average": ...}. Runs of different sizes are interleaved (round-robin
+over repeats) and the median is reported. ``env_steps_per_cpu_s`` divides by this process's
+CPU time, a figure that other processes on shared cores disturb less than the wall clock.
 """
 
 from __future__ import annotations
@@ -58,15 +60,23 @@ def main() -> None:
     for (size, b), env in envs.items():  # warm-up: compile
         env.step(actions[b][0])
     rates: dict[tuple[str, int], list[float]] = {k: [] for k in envs}
+    cpu_rates: dict[tuple[str, int], list[float]] = {k: [] for k in envs}
+    load_before = os.getloadavg()
     for _ in range(args.repeats):
         for (size, b), env in envs.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             for a in actions[b]:
                 env.step(a)
             rates[(size, b)].append(args.steps * b / (time.perf_counter() - t0))
+            cpu_rates[(size, b)].append(args.steps * b / max(time.process_time() - c0, 1e-9))
     out = {
         "env_steps_per_s": {s: {str(b): round(float(np.median(rates[(s, b)])), 1) for b in batches} for s in sizes},
+        # env-steps per second of this process's CPU time (all threads): less sensitive to
+        # other processes sharing the cores than the wall-clock figure above
+        "env_steps_per_cpu_s": {s: {str(b): round(float(np.median(cpu_rates[(s, b)])), 1) for b in batches}
+                                for s in sizes},
         "all_runs": {f"{s}/{b}": [round(r, 1) for r in rates[(s, b)]] for s, b in rates},
+        "load_average": {"before": [round(v, 2) for v in load_before], "after": [round(v, 2) for v in os.getloadavg()]},
         "config": {
             "sim": {k: getattr(base.sim, k) for k in ("hfov_deg", "camera_height_m", "min_depth_m", "max_depth_m",
                                                       "agent_radius_m", "forward_step_m", "turn_angle_deg")},
