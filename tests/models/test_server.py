@@ -128,44 +128,33 @@ def test_concurrent_callers_share_batches_and_get_their_own_replies(tiny_vlm, ma
 
 
 @pytest.mark.ray
-def test_ray_model_actor_serves_the_same_calls(tiny_vlm, tiny_vlm_dir, map_images, tmp_path):
+def test_ray_model_actor_serves_the_same_calls(tmp_path):
     ray = pytest.importorskip("ray")
     from workers.model_actor import RayModelClient, create_model_actor
 
-    cfg = load_config(
-        None,
-        [
-            "vlm.backend=transformers",
-            f"vlm.model={tiny_vlm_dir}",
-            "vlm.max_new_tokens=12",
-            "vlm.max_batch_size=4",
-            "vlm.max_wait_ms=300",
-            f"vlm.cache_dir={tmp_path}",
-            "ray.model_actor_cpus=1",
-        ],
-    )
+    # the offline models: the actor starts without torch, so the test stays short
+    cfg = load_config(None, ["vlm.max_batch_size=4", "vlm.max_wait_ms=1000", f"vlm.cache_dir={tmp_path}"])
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         client = RayModelClient(create_model_actor(cfg))
-        args = [_select_args(i, map_images) for i in range(4)]
-        replies = [None] * 4
+        sets = [_frame_set(c, i) for i, c in enumerate(["bed", "toilet", "sofa", "desk"])]
+        captions = [None] * len(sets)
 
         def call(i):
-            sem, val, points, info = args[i]
-            replies[i] = client.select_frontier(
-                [sem], [val], [points], [info], PROMPTS.select_frontier, ["sofa"]
-            )[0]
+            captions[i] = client.caption([sets[i]], PROMPTS.caption)[0]
 
-        threads = [threading.Thread(target=call, args=(i,)) for i in range(4)]
+        threads = [threading.Thread(target=call, args=(i,)) for i in range(len(sets))]
         for t in threads:
             t.start()
         for t in threads:
             t.join()
-        assert replies == [_expected(tiny_vlm, a, "sofa") for a in args]
-        st = client.stats()["select_frontier"]
-        assert st["requests"] == 4 and st["batches"] < 4
-        with pytest.raises(UserError, match="unknown categories"):
-            client.describe_target(["unicorn"], PROMPTS.describe_target)
+        assert captions == [describe_labels(s.semantic) for s in sets]
+        assert client.describe_target(["bed"], PROMPTS.describe_target) == [TARGETS["bed"]]
+        st = client.stats()["caption"]
+        assert st["requests"] == 4 and st["batches"] < 4  # the callers shared batches in the actor
+        with pytest.raises(UserError, match="needs a VLM"):
+            image = np.zeros((8, 8, 3), np.uint8)
+            client.select_frontier([image], [image], [[(1.0, 2.0)]], [""], PROMPTS.select_frontier, ["bed"])
         client.close()
     finally:
         ray.shutdown()
