@@ -36,7 +36,7 @@ _GOAL_IDS = tuple(category_id(c) for c in GOAL_CATEGORIES)
 
 
 class NoiseParams(NamedTuple):
-    """Static noise settings (hashable, a jit static argument)."""
+    """Noise settings: rates and offset std (metres), and the camera's focal length (pixels)."""
 
     miss_rate: float
     false_positive_rate: float
@@ -60,47 +60,51 @@ def _hash_uniform(ids: jnp.ndarray, salt: jnp.ndarray) -> jnp.ndarray:
 
 
 def _noisy_one(
-    params: NoiseParams,
+    focal_px: float,
+    rates: jnp.ndarray,
     key: jnp.ndarray,
     semantic: jnp.ndarray,
     instance: jnp.ndarray,
     depth: jnp.ndarray,
     salt: jnp.ndarray,
 ) -> jnp.ndarray:
-    """One frame: semantic i32 [H, W], instance i32 [H, W], depth f32 [H, W] (m), salt u32 [] ->
-    noisy category ids i32 [H, W]."""
+    """One frame: rates f32 [3] (miss_rate, false_positive_rate, offset_m), semantic i32 [H, W],
+    instance i32 [H, W], depth f32 [H, W] (m), salt u32 [] -> noisy category ids i32 [H, W]."""
     h, w = semantic.shape
+    miss_rate, fp_rate, offset_m = rates[0], rates[1], rates[2]
     label = semantic.astype(jnp.int32)
-    if params.miss_rate > 0.0:
-        missed = _hash_uniform(instance, salt) < params.miss_rate
-        label = jnp.where(missed & (instance > 0), 0, label)
-    if params.offset_m > 0.0:
-        u1 = _hash_uniform(instance, salt ^ jnp.uint32(0x5BD1E995))
-        u2 = _hash_uniform(instance, salt ^ jnp.uint32(0x27D4EB2F))
-        normal = jnp.sqrt(-2.0 * jnp.log1p(-u1)) * jnp.cos(2.0 * jnp.pi * u2)  # Box-Muller
-        shift_m = params.offset_m * normal
-        z = jnp.maximum(depth, 0.1)
-        du = jnp.round(params.focal_px * shift_m / z).astype(jnp.int32)
-        cols = jnp.arange(w, dtype=jnp.int32)[None, :] + du
-        rows = jnp.broadcast_to(jnp.arange(h, dtype=jnp.int32)[:, None], (h, w))
-        src = jnp.where(label > 0, label, 0)
-        dest = jnp.where((label > 0) & (cols >= 0) & (cols < w), rows * w + cols, h * w)
-        label = jnp.zeros(h * w, jnp.int32).at[dest.ravel()].max(src.ravel(), mode="drop").reshape(h, w)
-    if params.false_positive_rate > 0.0:
-        k_fire, k_r, k_c, k_cat = jax.random.split(key, 4)
-        fire = jax.random.uniform(k_fire) < params.false_positive_rate
-        bh, bw = max(h // 8, 1), max(w // 8, 1)
-        r0 = jax.random.randint(k_r, (), h // 3, max(h - bh, h // 3 + 1))
-        c0 = jax.random.randint(k_c, (), 0, max(w - bw, 1))
-        cat = jnp.asarray(_GOAL_IDS, jnp.int32)[jax.random.randint(k_cat, (), 0, len(_GOAL_IDS))]
-        rr = jnp.arange(h)[:, None]
-        cc = jnp.arange(w)[None, :]
-        blob = fire & (rr >= r0) & (rr < r0 + bh) & (cc >= c0) & (cc < c0 + bw)
-        label = jnp.where(blob, cat, label)
-    return label
+    missed = _hash_uniform(instance, salt) < miss_rate
+    label = jnp.where(missed & (instance > 0), 0, label)
+    # position offsets: every instance's labels move sideways by N(0, offset_m) metres
+    u1 = _hash_uniform(instance, salt ^ jnp.uint32(0x5BD1E995))
+    u2 = _hash_uniform(instance, salt ^ jnp.uint32(0x27D4EB2F))
+    normal = jnp.sqrt(-2.0 * jnp.log1p(-u1)) * jnp.cos(2.0 * jnp.pi * u2)  # Box-Muller
+    du = jnp.round(focal_px * offset_m * normal / jnp.maximum(depth, 0.1)).astype(jnp.int32)
+    cols = jnp.arange(w, dtype=jnp.int32)[None, :] + du
+    rows = jnp.broadcast_to(jnp.arange(h, dtype=jnp.int32)[:, None], (h, w))
+    dest = jnp.where((label > 0) & (cols >= 0) & (cols < w), rows * w + cols, h * w)
+    label = jnp.zeros(h * w, jnp.int32).at[dest.ravel()].max(label.ravel(), mode="drop").reshape(h, w)
+    # false positives: a blob of a goal category, 1/8 of the image side
+    k_fire, k_r, k_c, k_cat = jax.random.split(key, 4)
+    fire = jax.random.uniform(k_fire) < fp_rate
+    bh, bw = max(h // 8, 1), max(w // 8, 1)
+    r0 = jax.random.randint(k_r, (), h // 3, max(h - bh, h // 3 + 1))
+    c0 = jax.random.randint(k_c, (), 0, max(w - bw, 1))
+    cat = jnp.asarray(_GOAL_IDS, jnp.int32)[jax.random.randint(k_cat, (), 0, len(_GOAL_IDS))]
+    rr = jnp.arange(h)[:, None]
+    cc = jnp.arange(w)[None, :]
+    blob = fire & (rr >= r0) & (rr < r0 + bh) & (cc >= c0) & (cc < c0 + bw)
+    return jnp.where(blob, cat, label)
 
 
 @partial(jax.jit, static_argnums=0)
+def _noisy_batch(focal_px, rates, seed, step, semantic, instance, depth, salt):
+    base = jax.random.PRNGKey(seed)
+    keys = jax.vmap(lambda s, t: jax.random.fold_in(jax.random.fold_in(base, s), t))(salt, step)
+    one = partial(_noisy_one, focal_px, rates)
+    return jax.vmap(one)(keys, semantic, instance, depth, salt)
+
+
 def noisy_labels(
     params: NoiseParams,
     seed: jnp.ndarray,
@@ -111,10 +115,10 @@ def noisy_labels(
     salt: jnp.ndarray,
 ) -> jnp.ndarray:
     """Batched noisy ground truth: seed u32 [], step i32 [B], semantic/instance i32 [B, H, W],
-    depth f32 [B, H, W], salt u32 [B] (one per episode) -> i32 [B, H, W]."""
-    base = jax.random.PRNGKey(seed)
-    keys = jax.vmap(lambda s, t: jax.random.fold_in(jax.random.fold_in(base, s), t))(salt, step)
-    return jax.vmap(partial(_noisy_one, params))(keys, semantic, instance, depth, salt)
+    depth f32 [B, H, W], salt u32 [B] (one per episode) -> i32 [B, H, W]. Jitted once per
+    focal length (the rates are traced, so sweeping them does not recompile)."""
+    rates = jnp.array([params.miss_rate, params.false_positive_rate, params.offset_m], jnp.float32)
+    return _noisy_batch(params.focal_px, rates, seed, step, semantic, instance, depth, salt)
 
 
 def resolve_detector(cfg: Config, detector: Detector | None) -> Detector | None:

@@ -102,6 +102,14 @@ def _pool_any(x: jnp.ndarray, s: int) -> jnp.ndarray:
     return jnp.any(x.reshape(n // s, s, m // s, s), axis=(1, 3))
 
 
+def _grow_within(mask: jnp.ndarray, allowed: jnp.ndarray, steps: int) -> jnp.ndarray:
+    """``mask`` grown by ``steps`` 8-neighbour steps through ``allowed`` cells only (bool
+    [n, m]): the target's goal zone reaches the free space around it but not through walls."""
+    for _ in range(steps):
+        mask = dilate(mask, 1) & allowed
+    return mask
+
+
 def _fine_crop(plane: jnp.ndarray, origin: jnp.ndarray, side: int, pad: int) -> jnp.ndarray:
     """A [side + 2 pad]^2 crop of a fine plane [N, M] around fine origin, zero outside the map."""
     padded = jnp.pad(plane, pad)
@@ -124,15 +132,17 @@ def plan_field(
     obstacle bool [N, M] (mapped obstacles and collision marks), current bool [N, M] (the agent's
     cells), target bool [N, M] (the goal category's cells) of one environment, fine; origin i32
     [2] coarse crop corner; kind i32 [] (GOAL_POINT: a disk around ``goal``; GOAL_TARGET: the
-    target cells, dilated so they touch free space; GOAL_AGENT: the agent's cell); goal f32 [2]
+    target cells, grown through free space by dilation + 1 cells; GOAL_AGENT: the agent's cell); goal f32 [2]
     and agent_cell f32 [2] fine (row, col)."""
     s, d = nav.scale, nav.dilation_cells
     pad = d + 2
     fine0 = origin * s
     side = size * s
-    free = (~dilate(_fine_crop(obstacle, fine0, side, pad), d)) | _fine_crop(current, fine0, side, pad)
+    obstacle_crop = _fine_crop(obstacle, fine0, side, pad)
+    target_crop = _fine_crop(target, fine0, side, pad)
+    free = (~dilate(obstacle_crop, d)) | _fine_crop(current, fine0, side, pad)
     trav = _pool_min(free[pad:-pad, pad:-pad], s)
-    target = dilate(_fine_crop(target, fine0, side, pad), d + 1)[pad:-pad, pad:-pad]
+    target = _grow_within(_fine_crop(target, fine0, side, pad), ~obstacle_crop | target_crop, d + 1)[pad:-pad, pad:-pad]
     rows = jnp.arange(size, dtype=jnp.float32)[:, None]
     cols = jnp.arange(size, dtype=jnp.float32)[None, :]
     agent_c = agent_cell / s - origin

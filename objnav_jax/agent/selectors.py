@@ -58,12 +58,12 @@ class FrontierInfo(NamedTuple):
 
 class SelectRequest(NamedTuple):
     """A reselection: the slot, its goal category, its frontiers, and for ``vlm`` the prompt
-    images (semantic map, value map, uint8 [H, W, 3]) with the frontier pixels (x, y) [K, 2]."""
+    (semantic map, value map, uint8 [H, W, 3], frontier pixels (x, y) i32 [K, 2], colour legend)."""
 
     slot: int
     category: str
     info: FrontierInfo
-    images: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    images: tuple[np.ndarray, np.ndarray, np.ndarray, str] | None = None
 
 
 class Choice(NamedTuple):
