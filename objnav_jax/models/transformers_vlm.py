@@ -5,7 +5,9 @@ local hub cache (``local_files_only``: nothing is downloaded here).
 A batch of requests becomes one left-padded ``generate`` call; each request is one user turn
 with its images as several image entries of the processor's chat template (several
 ``<image>`` tokens), or tiled side by side into one image with ``tile_images`` for models that
-take one image per turn. Decoding is greedy, so runs repeat.
+take one image per turn. Non-square images are padded to a square at the bottom or right
+(LLaVA-1.5's "pad" aspect mode; the pixel origin stays at the top left) so that a processor
+that center-crops, as LLaVA-1.5's does, keeps the whole map. Decoding is greedy, so runs repeat.
 """
 
 from __future__ import annotations
@@ -18,7 +20,19 @@ import numpy as np
 from objnav_jax.errors import UserError
 from objnav_jax.models.base import VlmRequest
 
-__all__ = ["TransformersVlm", "tile_horizontally"]
+__all__ = ["TransformersVlm", "pad_to_square", "tile_horizontally"]
+
+
+def pad_to_square(image: np.ndarray, fill: tuple[int, int, int] = (255, 255, 255)) -> np.ndarray:
+    """uint8 [H, W, 3] -> uint8 [S, S, 3], S = max(H, W): the image at the top left on ``fill``."""
+    h, w = image.shape[:2]
+    if h == w:
+        return image
+    s = max(h, w)
+    out = np.empty((s, s, 3), np.uint8)
+    out[:] = fill
+    out[:h, :w] = image
+    return out
 
 
 def tile_horizontally(images: Sequence[np.ndarray], gap: int = 4) -> np.ndarray:
@@ -39,7 +53,8 @@ class TransformersVlm:
     Args:
       model: local folder or hub id (must be in the local cache), e.g. llava-hf/llava-1.5-7b-hf.
       dtype: "float32", "float16" or "bfloat16"; device: a torch device string ("cpu", "cuda:0").
-      max_new_tokens: reply length bound; tile_images: one tiled image per request.
+      max_new_tokens: reply length bound; tile_images: one tiled image per request;
+      pad_square: pad non-square images to squares (filled with the processor's mean colour).
     """
 
     def __init__(
@@ -49,6 +64,7 @@ class TransformersVlm:
         device: str = "cpu",
         max_new_tokens: int = 64,
         tile_images: bool = False,
+        pad_square: bool = True,
     ):
         import torch
         from transformers import AutoModelForImageTextToText, AutoProcessor
@@ -58,6 +74,7 @@ class TransformersVlm:
         self.dtype = getattr(torch, dtype)
         self.max_new_tokens = max_new_tokens
         self.tile_images = tile_images
+        self.pad_square = pad_square
         try:
             self.processor = AutoProcessor.from_pretrained(model, local_files_only=True)
             self.model = AutoModelForImageTextToText.from_pretrained(
@@ -74,6 +91,8 @@ class TransformersVlm:
         if tokenizer.pad_token is None:
             tokenizer.pad_token = tokenizer.eos_token
         self.pad_token_id = tokenizer.pad_token_id
+        mean = getattr(getattr(self.processor, "image_processor", None), "image_mean", None)
+        self.pad_fill = tuple(round(255 * x) for x in mean[:3]) if mean is not None else (255, 255, 255)
 
     @classmethod
     def from_config(cls, vlm_cfg: Any) -> TransformersVlm:
@@ -86,6 +105,8 @@ class TransformersVlm:
         images = list(request.images)
         if self.tile_images and len(images) > 1:
             images = [tile_horizontally(images)]
+        if self.pad_square:
+            images = [pad_to_square(np.asarray(im, np.uint8), self.pad_fill) for im in images]
         content = [{"type": "image"} for _ in images] + [{"type": "text", "text": request.text}]
         text = self.processor.apply_chat_template(
             [{"role": "user", "content": content}], add_generation_prompt=True, tokenize=False

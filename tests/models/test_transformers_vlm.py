@@ -15,7 +15,7 @@ from objnav_jax.models import (
     load_prompts,
     parse_selected_point,
 )
-from objnav_jax.models.transformers_vlm import TransformersVlm, tile_horizontally
+from objnav_jax.models.transformers_vlm import TransformersVlm, pad_to_square, tile_horizontally
 
 PROMPTS = load_prompts("configs/prompts.yaml")
 
@@ -64,6 +64,17 @@ def test_tiled_images_are_one_image(tiny_vlm_dir):
     vlm = TransformersVlm(str(tiny_vlm_dir), max_new_tokens=4, tile_images=True)
     assert _image_tokens(vlm, VlmRequest("x", tuple(_frames(2)))) == 16
     assert len(vlm.generate([VlmRequest("x", tuple(_frames(2)))])) == 1
+
+
+def test_non_square_images_are_padded_not_cropped(tiny_vlm):
+    wide = np.zeros((16, 40, 3), np.uint8)
+    wide[:, 36:] = 9  # the right edge, which a center crop would cut
+    square = pad_to_square(wide, (1, 2, 3))
+    assert square.shape == (40, 40, 3) and (square[:16] == wide).all() and (square[16:] == (1, 2, 3)).all()
+    assert pad_to_square(square) is square
+    _, images = tiny_vlm._prompt_and_images(VlmRequest("x", (wide,)))
+    assert images[0].size == (40, 40)  # PIL (width, height)
+    assert tiny_vlm.pad_fill == tuple(round(255 * x) for x in tiny_vlm.processor.image_processor.image_mean)
 
 
 def test_missing_model_is_a_user_error(tmp_path):
