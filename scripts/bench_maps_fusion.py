@@ -28,7 +28,7 @@ from reference_fusion import TorchSemExpFusion, fuse_numpy, synthetic_observatio
 from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window, merge_window, window_update  # noqa: E402
 from objnav_jax.maps.spec import MapSpec  # noqa: E402
 from objnav_jax.maps.state import init_map  # noqa: E402
-from objnav_jax.maps.value import batched_update_value, update_value  # noqa: E402
+from objnav_jax.maps.value import batched_update_value, update_value_single  # noqa: E402
 
 __all__ = ["bench_fusion", "bench_value"]
 
@@ -144,9 +144,10 @@ def bench_fusion(batch_sizes=(1, 8, 32), repeats: int = 5, seed: int = 0, spec: 
 
 
 def bench_value(batch_sizes=(1, 8, 32), repeats: int = 5, seed: int = 0, spec: MapSpec = SPEC) -> dict:
-    """Env-steps/s of ``batched_update_value`` (decay mode) vs ``jax.vmap(update_value)``."""
+    """Env-steps/s of ``batched_update_value`` (decay mode) vs a plain ``jax.vmap`` of the
+    single-env update (without update_value's custom batching rule)."""
     out: dict = {"batches": {}}
-    vmapped = jax.jit(jax.vmap(partial(update_value, spec)), donate_argnums=0)
+    vmapped = jax.jit(jax.vmap(partial(update_value_single, spec, "decay")), donate_argnums=0)
     for batch in batch_sizes:
         depth, _, pose = _inputs(spec, batch, seed + batch)
         d, p = jnp.asarray(depth), jnp.asarray(pose)

@@ -165,7 +165,7 @@ def _fuse_for(spec: MapSpec):
     @one.def_vmap
     def batched(axis_size, in_batched, state, depth, semantic, pose):
         def lead(x, is_batched):
-            return x if is_batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
+            return jnp.asarray(x) if is_batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
 
         args = jax.tree_util.tree_map(lead, (state, depth, semantic, pose), tuple(in_batched))
         out = _looped_fuse(spec, *args)

@@ -20,6 +20,7 @@ A non-finite score updates nothing but the decay.
 
 from __future__ import annotations
 
+import functools
 import math
 from functools import partial
 from typing import Literal
@@ -32,7 +33,14 @@ from objnav_jax.maps.geometry import column_free_depth, view_cone, window_origin
 from objnav_jax.maps.spec import MapSpec
 from objnav_jax.maps.state import MapState
 
-__all__ = ["ValueMode", "batched_update_value", "observed_cone", "observed_mask", "update_value"]
+__all__ = [
+    "ValueMode",
+    "batched_update_value",
+    "observed_cone",
+    "observed_mask",
+    "update_value",
+    "update_value_single",
+]
 
 ValueMode = Literal["decay", "confidence"]
 
@@ -59,9 +67,7 @@ def _decayed(value, confidence, keep, mode: ValueMode):
     """The decay applied to every cell: value (mode "decay") or confidence ("confidence")."""
     if mode == "decay":
         return value * keep, confidence
-    if mode == "confidence":
-        return value, confidence * keep
-    raise ValueError(f"update_value: unknown mode {mode!r} (decay, confidence)")
+    return value, confidence * keep
 
 
 def _fuse_window(spec: MapSpec, value, confidence, lead: tuple, origin, seen, angle, score, mode: ValueMode):
@@ -89,6 +95,48 @@ def _fuse_window(spec: MapSpec, value, confidence, lead: tuple, origin, seen, an
     return value, confidence
 
 
+def update_value_single(spec: MapSpec, mode: ValueMode, state: MapState, score, depth, pose, decay) -> MapState:
+    """:func:`update_value` without its custom batching rule (so the benchmark can vmap it plainly)."""
+    keep = 1.0 - decay
+    value, confidence = _decayed(state.value, state.confidence, keep, mode)
+    origin, seen, angle = observed_cone(spec, depth, pose)
+    value, confidence = _fuse_window(spec, value, confidence, (), origin, seen, angle, score, mode)
+    return state._replace(value=value, confidence=confidence)
+
+
+def _looped_update(spec: MapSpec, mode: ValueMode, states: MapState, score, depth, pose, decay) -> MapState:
+    """The batched update: the decay over the whole batch, then a fori_loop of window updates."""
+    keep = 1.0 - decay.reshape(-1, 1, 1)
+    value, confidence = _decayed(states.value, states.confidence, keep, mode)
+
+    def body(i, maps):
+        origin, seen, angle = observed_cone(spec, depth[i], pose[i])
+        return _fuse_window(spec, *maps, (i,), origin, seen, angle, score[i], mode)
+
+    value, confidence = lax.fori_loop(0, score.shape[0], body, (value, confidence))
+    return states._replace(value=value, confidence=confidence)
+
+
+@functools.lru_cache(maxsize=None)
+def _update_for(spec: MapSpec, mode: ValueMode):
+    """update_value for one spec and mode, with the batching rule ``jax.vmap`` uses."""
+
+    @jax.custom_batching.custom_vmap
+    def one(state, score, depth, pose, decay):
+        return update_value_single(spec, mode, state, score, depth, pose, decay)
+
+    @one.def_vmap
+    def batched(axis_size, in_batched, state, score, depth, pose, decay):
+        def lead(x, is_batched):
+            return jnp.asarray(x) if is_batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
+
+        args = jax.tree_util.tree_map(lead, (state, score, depth, pose, decay), tuple(in_batched))
+        out = _looped_update(spec, mode, *args)
+        return out, jax.tree_util.tree_map(lambda _: True, out)
+
+    return one
+
+
 def update_value(
     spec: MapSpec,
     state: MapState,
@@ -101,13 +149,13 @@ def update_value(
     """One value-map update of one environment.
 
     score f32 [] (cos_sim(T_image, T_target)), depth f32 [H, W] (m), pose f32 [3], decay f32 []
-    (d in [0, 1]); ``mode`` is static. Returns the state with new ``value`` and ``confidence``."""
-    keep = 1.0 - jnp.asarray(decay, jnp.float32)
-    value, confidence = _decayed(state.value, state.confidence, keep, mode)
-    origin, seen, angle = observed_cone(spec, depth, jnp.asarray(pose, jnp.float32))
-    score = jnp.asarray(score, jnp.float32)
-    value, confidence = _fuse_window(spec, value, confidence, (), origin, seen, angle, score, mode)
-    return state._replace(value=value, confidence=confidence)
+    (d in [0, 1]); ``mode`` is static. Returns the state with new ``value`` and ``confidence``.
+    Under ``jax.vmap`` it runs as one batched decay plus a ``fori_loop`` of in-place window
+    updates (a custom batching rule, 2-4x plain vmap on CPU at batch 8-32). Not differentiable."""
+    if mode not in ("decay", "confidence"):
+        raise ValueError(f"update_value: unknown mode {mode!r} (decay, confidence)")
+    f32 = partial(jnp.asarray, dtype=jnp.float32)
+    return _update_for(spec, mode)(state, f32(score), f32(depth), f32(pose), f32(decay))
 
 
 @partial(jax.jit, static_argnums=(0, 6), donate_argnums=1)
@@ -115,15 +163,7 @@ def batched_update_value(
     spec: MapSpec, states: MapState, score, depth, pose, decay, mode: ValueMode = "decay"
 ) -> MapState:
     """:func:`update_value` over a batch: states [B, ...], score f32 [B], depth f32 [B, H, W],
-    pose f32 [B, 3], decay f32 [] or [B]. One jitted call (``mode`` static): the decay over the
-    whole batch, then a ``fori_loop`` of in-place window updates; ``states`` is donated."""
-    score = jnp.asarray(score, jnp.float32)
-    keep = 1.0 - jnp.broadcast_to(jnp.asarray(decay, jnp.float32), score.shape)[:, None, None]
-    value, confidence = _decayed(states.value, states.confidence, keep, mode)
-
-    def body(i, maps):
-        origin, seen, angle = observed_cone(spec, depth[i], pose[i])
-        return _fuse_window(spec, *maps, (i,), origin, seen, angle, score[i], mode)
-
-    value, confidence = lax.fori_loop(0, score.shape[0], body, (value, confidence))
-    return states._replace(value=value, confidence=confidence)
+    pose f32 [B, 3], decay f32 [] or [B]. ``jax.vmap(update_value)`` in one jitted call
+    (``mode`` static); ``states`` is donated."""
+    decay = jnp.broadcast_to(jnp.asarray(decay, jnp.float32), jnp.shape(score))
+    return jax.vmap(partial(update_value, spec, mode=mode))(states, score, depth, pose, decay)

@@ -160,6 +160,10 @@ def test_jit_equals_eager_and_vmap_equals_loop():
     for i in range(3):
         np.testing.assert_array_equal(vmapped.grid[i], loop[i].grid)
         np.testing.assert_array_equal(batched.grid[i], loop[i].grid)
+    # unbatched arguments are broadcast by fuse's batching rule
+    states = jax.vmap(lambda _: init_map(SPEC))(jnp.arange(2))
+    shared = jax.jit(jax.vmap(partial(fuse, SPEC), in_axes=(0, None, None, None)))(states, *obs[1])
+    np.testing.assert_array_equal(shared.grid[1], loop[1].grid)
 
 
 def test_no_retrace_on_second_call():

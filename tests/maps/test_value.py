@@ -102,8 +102,11 @@ def test_batched_equals_loop_jit_equals_eager_no_retrace():
     obs = [synthetic_observation(SPEC, rng) for _ in range(3)]
     depth, _, pose = (np.stack(x) for x in zip(*obs))
     score = np.array([0.2, 0.5, 0.9], np.float32)
+    def states_fresh():
+        return jax.vmap(lambda _: init_map(SPEC))(jnp.arange(3))
+
     for mode in ("decay", "confidence"):
-        states = jax.vmap(lambda _: init_map(SPEC))(jnp.arange(3))
+        states = states_fresh()
         batched = batched_update_value(SPEC, states, score, depth, pose, 0.1, mode)
         single = jax.jit(partial(update_value, SPEC, mode=mode))
         for i in range(3):
@@ -111,6 +114,8 @@ def test_batched_equals_loop_jit_equals_eager_no_retrace():
             assert float(one.value.max()) > 0
             np.testing.assert_allclose(batched.value[i], one.value, atol=1e-5)
             np.testing.assert_allclose(batched.confidence[i], one.confidence, atol=1e-5)
+        shared = jax.vmap(partial(update_value, SPEC, mode=mode), in_axes=(0, 0, 0, 0, None))
+        np.testing.assert_allclose(shared(states_fresh(), score, depth, pose, 0.1).value, batched.value, atol=1e-5)
         eager = update_value(SPEC, init_map(SPEC), score[0], depth[0], pose[0], 0.1, mode)
         np.testing.assert_allclose(eager.value, single(init_map(SPEC), score[0], depth[0], pose[0], 0.1).value, atol=1e-5)
 
