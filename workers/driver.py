@@ -142,6 +142,7 @@ class WorkerStats:
     restarts: int = 0
     probe_failures: int = 0  # failed calls in a row while waiting for a restart
     pids: list[int] = field(default_factory=list)
+    node_ip: str = ""
     errors: list[str] = field(default_factory=list)
 
 
@@ -263,6 +264,7 @@ class _Driver:
                 self.probes[self.workers[i].info.remote()] = i
             return
         self.stats[i].probe_failures = 0
+        self.stats[i].node_ip = info["node_ip"]
         pids = self.stats[i].pids
         if not pids or pids[-1] != info["pid"]:
             self.stats[i].restarts += bool(pids)
@@ -308,6 +310,7 @@ class _Driver:
                 "restarts": s.restarts,
                 "failures": s.failures,
                 "pids": s.pids,
+                "node_ip": s.node_ip,
                 "errors": s.errors[-10:],
             }
             for i, s in self.stats.items()

@@ -46,8 +46,6 @@ class EnvWorker:
         self._wake = threading.Event()
         self._error: str | None = None
         self._fatal = False  # a UserError (bad config, missing model): the run must stop
-        self._started = time.time()
-        self._busy_s = 0.0
         self._evaluator = self._build()
         threading.Thread(target=self._loop, name=f"env-worker-{index}", daemon=True).start()
 
@@ -77,7 +75,6 @@ class EnvWorker:
                 if self._error is not None or self._inbox.empty():
                     continue
                 evaluator = self._evaluator
-            t0 = time.monotonic()
             try:
                 for record in evaluator.run(self._feed()):
                     self._outbox.put(record)
@@ -87,7 +84,6 @@ class EnvWorker:
                     self._error = _error_message(err)
                     self._fatal = isinstance(err, UserError)
             finally:
-                self._busy_s += time.monotonic() - t0
                 self._outbox.put(None)  # wakes a waiting exchange
             self._wake.set()
 
@@ -128,15 +124,8 @@ class EnvWorker:
                 records.append(item)
 
     def info(self) -> dict:
-        """Process id, worker index, its environments and busy time (for summary.json)."""
-        return {
-            "index": self.index,
-            "pid": os.getpid(),
-            "node_ip": ray.util.get_node_ip_address(),
-            "num_envs": self._cfg.ray.envs_per_worker,
-            "alive_s": time.time() - self._started,
-            "busy_s": self._busy_s,
-        }
+        """Where this worker runs: ``{"index", "pid", "node_ip"}`` (a new pid after a restart)."""
+        return {"index": self.index, "pid": os.getpid(), "node_ip": ray.util.get_node_ip_address()}
 
 
 def make_env_worker(cfg, index: int, model_actor: str | None = None):

@@ -11,6 +11,7 @@ import pytest
 
 from tests.workers.conftest import (
     RUN_TIMEOUT_S,
+    alive,
     assert_exactly_once,
     dataset_keys,
     env_worker_pids,
@@ -73,9 +74,11 @@ def test_killed_driver_is_completed_by_resume(ray_head, head_env, tmp_path):
     keys = dataset_keys(MORE)
     out = tmp_path / "run"
     cmd = eval_cmd(out, MORE, "--ray-address", ray_head.address)
+    earlier = set(env_worker_pids(ray_head))
     proc = subprocess.Popen(cmd, env=head_env)
     try:
         wait_for_records(out, 2, proc)
+        orphans = env_worker_pids(ray_head, exclude=earlier)
         proc.send_signal(signal.SIGKILL)
         proc.wait(60)
     finally:
@@ -93,3 +96,4 @@ def test_killed_driver_is_completed_by_resume(ray_head, head_env, tmp_path):
     summary = summary_of(out)
     assert summary["episodes"] == len(keys)
     assert summary["ray"]["episodes_this_run"] == len(keys) - len(first)
+    assert orphans and not [p for p in orphans if alive(p)], "the killed driver's workers live on"
