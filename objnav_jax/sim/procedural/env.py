@@ -31,6 +31,7 @@ from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation
 __all__ = ["ProceduralEnv", "SlotTruth", "render_spec", "dynamics_spec", "yaw_from_quaternion", "yaw_quaternion"]
 
 _CACHE_SIZE = 256  # scenes and distance fields kept in memory
+RENDER_CHUNK = 8  # slots rendered together (vmap); chunks run in sequence
 
 
 @dataclass(frozen=True)
@@ -79,18 +80,23 @@ def _episode_pose(state: AgentState, start: jax.Array) -> jax.Array:
     return jnp.stack([px, py, wrap_angle(state.yaw - ys)], axis=1).astype(jnp.float32)
 
 
+def _render_all(rspec: RenderSpec, tables: jax.Array, state: AgentState) -> Views:
+    """Render every slot: vmapped over chunks of RENDER_CHUNK slots, the chunks in sequence
+    (on a CPU a whole-batch vmap outgrows the caches: 1.3x slower at batch 32, 160x120)."""
+    chunk = min(RENDER_CHUNK, tables.shape[0])
+    return jax.lax.map(lambda a: render_view(rspec, *a), (tables, state.x, state.z, state.yaw), batch_size=chunk)
+
+
 @partial(jax.jit, static_argnums=(0,))
 def _render_batch(rspec: RenderSpec, tables: jax.Array, state: AgentState, start: jax.Array):
-    views = jax.vmap(partial(render_view, rspec))(tables, state.x, state.z, state.yaw)
-    return views, _episode_pose(state, start)
+    return _render_all(rspec, tables, state), _episode_pose(state, start)
 
 
 @partial(jax.jit, static_argnums=(0, 1))
 def _step_batch(rspec: RenderSpec, dspec: DynamicsSpec, tables: jax.Array, blocked: jax.Array,
                 state: AgentState, actions: jax.Array, start: jax.Array):
     state, collided = jax.vmap(partial(step_agent, dspec))(blocked, state, actions)
-    views = jax.vmap(partial(render_view, rspec))(tables, state.x, state.z, state.yaw)
-    return state, collided, views, _episode_pose(state, start)
+    return state, collided, _render_all(rspec, tables, state), _episode_pose(state, start)
 
 
 def _observation(views: Views, pose: jax.Array) -> Observation:
