@@ -266,6 +266,22 @@ class BatchAgent:
         st = self.states[slot]
         return np.asarray(st.maps.grid), np.asarray(st.maps.value)
 
+    def warm_up(self) -> None:
+        """Compile every jitted shape (each planning crop size) on a dummy slot, so that
+        timed runs do not compile (benchmarks call this outside their timed region)."""
+        sp = self.spec
+        st = init_state(sp, self.nav, jnp.int32(MAP_CATEGORY_OFFSET))
+        depth = np.full((sp.height, sp.width), sp.max_depth_m, np.float32)
+        sem = np.zeros((sp.height, sp.width), np.int32)
+        pose = np.zeros(3, np.float32)
+        st, _ = _perceive(sp, self.nav, self.planner, self.value_mode, st, depth, sem, pose, False, 0.0, np.float32(0.1))
+        _act(sp, self.nav, st.field, st.field_origin, pose)
+        for size in self.nav.sizes:
+            origin = np.zeros(2, np.int32)
+            _frontier_info(sp, self.nav, self.fparams, size, st, origin, pose)
+            st, _ = _plan(sp, self.nav, size, st, origin, jnp.int32(GOAL_POINT), np.zeros(2, np.float32), pose)
+        jax.block_until_ready(st)
+
     # ------------------------------------------------------------------ one step
 
     def _semantics(self, obs: Observation) -> jnp.ndarray:

@@ -1,0 +1,93 @@
+"""End-to-end speed of the evaluator (simulator + agent + offline models) for the non-VLM
+selectors: env-steps/s at a batch size, after a warm-up that compiles every shape.
+
+    .venv/bin/python scripts/bench_e2e.py --json results/bench_e2e.json [--num-envs 16] [--steps 1500]
+
+For each selector: a warm-up run (``--warmup`` episodes of ``--warmup-steps`` steps, the same
+shapes), then a timed run of the next episodes until ``--steps`` env-steps are done (episodes
+cut by a lowered ``sim.max_steps`` keep every slot busy). Reported: env-steps/s (wall), env-steps
+per CPU-second of this process (less sensitive to other jobs on a shared machine), and the load
+average, since the machine may be shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from objnav_jax.config import load_config  # noqa: E402
+from objnav_jax.eval.runner import BatchEvaluator  # noqa: E402
+from objnav_jax.sim import load_episodes  # noqa: E402
+
+CONFIGS = {
+    "random": "configs/selectors/random_walk.yaml",
+    "nearest": "configs/selectors/frontier_nearest.yaml",
+    "value": "configs/selectors/value.yaml",
+    "lm": "configs/selectors/lm.yaml",
+}
+
+
+def bench(selector: str, num_envs: int, steps: int, warmup: int, warmup_steps: int, seed: int, models=None) -> dict:
+    common = [f"sim.num_envs={num_envs}", f"dataset.seed={seed}", "dataset.num_scenes=8",
+              "dataset.episodes_per_scene=12", "eval.progress=false"]
+    cfg = load_config(CONFIGS[selector], common)
+    episodes = load_episodes(cfg)
+    warm = BatchEvaluator(load_config(CONFIGS[selector], common + [f"sim.max_steps={warmup_steps}"]),
+                          num_envs, models=models)
+    for _ in warm.run(episodes[:warmup]):
+        pass
+    models = warm.models
+    timed = BatchEvaluator(cfg, num_envs, models=models)
+    timed._ensure()[1].warm_up()  # every planning crop size compiled before the clock starts
+    t0, c0 = time.perf_counter(), time.process_time()
+    done = 0
+    for _ in timed.run(episodes[warmup:]):
+        done += 1
+        if timed.env_steps >= steps:
+            break
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    warm.close()
+    return {
+        "selector": selector,
+        "num_envs": num_envs,
+        "env_steps": timed.env_steps,
+        "episodes_finished": done,
+        "wall_s": round(wall, 2),
+        "env_steps_per_s": round(timed.env_steps / wall, 1),
+        "env_steps_per_cpu_s": round(timed.env_steps / cpu, 1),
+        "load_average_1m": os.getloadavg()[0],
+    }, models
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--json", required=True)
+    p.add_argument("--num-envs", type=int, default=16)
+    p.add_argument("--steps", type=int, default=1500, help="timed env-steps per selector")
+    p.add_argument("--warmup", type=int, default=16, help="warm-up episodes")
+    p.add_argument("--warmup-steps", type=int, default=60, help="sim.max_steps of the warm-up episodes")
+    p.add_argument("--seed", type=int, default=2)
+    p.add_argument("--selectors", nargs="+", default=["nearest", "value", "lm"])
+    args = p.parse_args(argv)
+    rows, models = [], None
+    for sel in args.selectors:
+        row, m = bench(sel, args.num_envs, args.steps, args.warmup, args.warmup_steps, args.seed, models)
+        models = models or m
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    result = {"cpu_count": os.cpu_count(), "rows": rows}
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
