@@ -211,6 +211,8 @@ def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array,
     # per pixel: the first record whose threshold reaches tan(phi) (thresholds are sorted)
     t = ((h / 2 - 0.5 - jnp.arange(h, dtype=jnp.float32)) / f)[:, None]  # [H, 1] tan(phi)
     rec_a = jnp.where(jnp.isfinite(rec_a), rec_a, -jnp.inf)  # unused slots match no row
+    # materialise the [K, W] records: fused into the per-pixel loop they would be recomputed per pixel
+    rec_a, r_in, r_key, r_rgb = jax.lax.optimization_barrier((rec_a, r_in, r_key, r_rgb))
     hit = jnp.zeros((h, spec.width), bool)
     p_in = jnp.zeros((h, spec.width), jnp.float32)
     p_key = jnp.zeros((h, spec.width), jnp.int32)
