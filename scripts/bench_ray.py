@@ -48,7 +48,9 @@ def _run(args: argparse.Namespace, out: Path, overrides: list[str], ray: bool) -
     cmd += [a for o in overrides for a in ("--set", o)] + (["--ray"] if ray else [])
     env = {**os.environ, **_jax_cache_env()}
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     arrivals: list[float] = []
     path = out / "episodes.jsonl"
     while proc.poll() is None:
@@ -103,7 +105,12 @@ def main() -> None:
     base = _overrides(args)
     single = base + [f"sim.num_envs={args.envs}"]
     runs = [("single process", 0, single, False)] + [
-        (f"ray, {w} worker{'s' if w > 1 else ''}", w, base + [f"ray.num_workers={w}", f"ray.envs_per_worker={args.envs}"], True)
+        (
+            f"ray, {w} worker{'s' if w > 1 else ''}",
+            w,
+            base + [f"ray.num_workers={w}", f"ray.envs_per_worker={args.envs}"],
+            True,
+        )
         for w in args.workers
     ]
     results = []
@@ -112,20 +119,30 @@ def main() -> None:
         for i, (label, workers, overrides, ray) in enumerate(runs):
             print(f"running: {label}", file=sys.stderr, flush=True)
             res = _run(args, Path(tmp) / f"run{i}", overrides, ray)
-            results.append({"run": label, "workers": workers, "envs_total": args.envs * max(workers, 1), **res})
+            results.append(
+                {"run": label, "workers": workers, "envs_total": args.envs * max(workers, 1), **res}
+            )
     report = {
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "load_avg_1m": os.getloadavg()[0]},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "load_avg_1m": os.getloadavg()[0],
+        },
         "overrides": base,
         "envs_per_process": args.envs,
         "runs": results,
     }
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
-    print("| run | envs | episodes | wall (s) | episodes/h | env steps/s | steady episodes/h | steady env steps/s |")
+    print(
+        "| run | envs | episodes | wall (s) | episodes/h | env steps/s | steady episodes/h | steady env steps/s |"
+    )
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for r in results:
-        print(f"| {r['run']} | {r['envs_total']} | {r['episodes']} | {r['wall_s']} | {r['episodes_per_hour']} | "
-              f"{r['env_steps_per_s']} | {r['steady_episodes_per_hour']} | {r['steady_env_steps_per_s']} |")
+        print(
+            f"| {r['run']} | {r['envs_total']} | {r['episodes']} | {r['wall_s']} | {r['episodes_per_hour']} | "
+            f"{r['env_steps_per_s']} | {r['steady_episodes_per_hour']} | {r['steady_env_steps_per_s']} |"
+        )
 
 
 if __name__ == "__main__":

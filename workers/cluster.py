@@ -20,9 +20,10 @@ import sys
 import time
 import urllib.error
 import urllib.request
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Self
 
 __all__ = ["LocalHead", "free_port", "ray_session"]
 
@@ -55,7 +56,7 @@ def ray_session(cfg) -> Iterator[bool]:
     workers and the model actor (at least this machine's count) and no dashboard.
     """
     import ray
-    import ray._private.ray_constants as ray_constants
+    from ray._private import ray_constants
 
     quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
     if ray.is_initialized():
@@ -140,7 +141,7 @@ class LocalHead:
     env: dict = field(default_factory=dict)
     process: subprocess.Popen | None = None
 
-    def start(self, timeout_s: float = 120.0) -> "LocalHead":
+    def start(self, timeout_s: float = 120.0) -> Self:
         self.base_dir = Path(self.base_dir)
         home, temp_dir = self.base_dir / "home", self.base_dir / "t"
         home.mkdir(parents=True, exist_ok=True)
@@ -160,20 +161,40 @@ class LocalHead:
         self.env.pop("RAY_AUTH_TOKEN_PATH", None)
         ray_cli = [str(Path(bin_dir) / "ray")]
         subprocess.run(
-            [*ray_cli, "get-auth-token", "--generate"], env=self.env, check=True,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=60,
+            [*ray_cli, "get-auth-token", "--generate"],
+            env=self.env,
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            timeout=60,
         )
         ports = {
-            "--port": port, "--dashboard-port": dash,
-            "--ray-client-server-port": free_port(), "--dashboard-agent-listen-port": free_port(),
-            "--dashboard-agent-grpc-port": free_port(), "--runtime-env-agent-port": free_port(),
-            "--metrics-export-port": free_port(), "--node-manager-port": free_port(),
+            "--port": port,
+            "--dashboard-port": dash,
+            "--ray-client-server-port": free_port(),
+            "--dashboard-agent-listen-port": free_port(),
+            "--dashboard-agent-grpc-port": free_port(),
+            "--runtime-env-agent-port": free_port(),
+            "--metrics-export-port": free_port(),
+            "--node-manager-port": free_port(),
             "--object-manager-port": free_port(),
         }
         cmd = [
-            *ray_cli, "start", "--head", "--block", "--node-ip-address", LOOPBACK,
-            "--dashboard-host", LOOPBACK, "--include-dashboard", "true",
-            "--num-cpus", str(self.num_cpus), "--temp-dir", str(temp_dir), "--disable-usage-stats",
+            *ray_cli,
+            "start",
+            "--head",
+            "--block",
+            "--node-ip-address",
+            LOOPBACK,
+            "--dashboard-host",
+            LOOPBACK,
+            "--include-dashboard",
+            "true",
+            "--num-cpus",
+            str(self.num_cpus),
+            "--temp-dir",
+            str(temp_dir),
+            "--disable-usage-stats",
             *(str(x) for kv in ports.items() for x in kv),
         ]
         with (self.base_dir / "head.log").open("wb") as log:
@@ -191,7 +212,9 @@ class LocalHead:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
-                raise RuntimeError(f"ray start exited with {self.process.returncode}; see {self.base_dir}/head.log")
+                raise RuntimeError(
+                    f"ray start exited with {self.process.returncode}; see {self.base_dir}/head.log"
+                )
             try:
                 urllib.request.urlopen(f"{self.dashboard_url}/api/version", timeout=2)
                 return
@@ -232,7 +255,7 @@ class LocalHead:
         while any(_alive(p) for p in tree) and time.monotonic() < deadline:
             time.sleep(0.1)
 
-    def __enter__(self) -> "LocalHead":
+    def __enter__(self) -> Self:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:

@@ -412,5 +412,7 @@ def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
         }
         write_summary(out_dir, summary)
     if any(w["failures"] for w in summary["ray"]["workers"]):
-        print(f"objnav-jax: some workers failed and were retried; see {out_dir}/summary.json", file=sys.stderr)
+        print(
+            f"objnav-jax: some workers failed and were retried; see {out_dir}/summary.json", file=sys.stderr
+        )
     return summary

@@ -55,8 +55,18 @@ def sets(overrides: list[str]) -> list[str]:
 
 def eval_cmd(out: Path, overrides: list[str], *extra: str) -> list[str]:
     """``python -m objnav_jax eval`` on the tiny config (plus ``overrides``)."""
-    return [sys.executable, "-m", "objnav_jax", "eval", "--config", str(CONFIG), "--out", str(out),
-            *sets(TINY + overrides), *extra]
+    return [
+        sys.executable,
+        "-m",
+        "objnav_jax",
+        "eval",
+        "--config",
+        str(CONFIG),
+        "--out",
+        str(out),
+        *sets(TINY + overrides),
+        *extra,
+    ]
 
 
 def dataset_keys(overrides: list[str]) -> list[str]:

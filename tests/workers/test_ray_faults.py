@@ -87,10 +87,12 @@ def test_killed_driver_is_completed_by_resume(ray_head, head_env, tmp_path):
     first = records_of(out)
     assert 2 <= len(first) < len(keys)
 
-    refused = subprocess.run(cmd, env=head_env, capture_output=True, text=True, timeout=120)
+    refused = subprocess.run(cmd, env=head_env, capture_output=True, text=True, timeout=120, check=False)
     assert refused.returncode == 2 and "--resume" in refused.stderr
 
-    assert subprocess.run([*cmd, "--resume"], env=head_env, timeout=RUN_TIMEOUT_S).returncode == 0
+    assert (
+        subprocess.run([*cmd, "--resume"], env=head_env, timeout=RUN_TIMEOUT_S, check=False).returncode == 0
+    )
     assert (out / "episodes.jsonl").read_bytes().startswith(before.rsplit(b"\n", 1)[0])
     assert_exactly_once(out, keys)
     summary = summary_of(out)

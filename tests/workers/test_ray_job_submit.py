@@ -25,12 +25,28 @@ def test_job_submit_evaluates_the_dataset_on_the_cluster(ray_head, head_env, tmp
     keys = dataset_keys([])
     out = tmp_path / "job"
     cmd = [
-        str(Path(head_env["PATH"].split(":")[0]) / "ray"), "job", "submit",
-        "--address", ray_head.dashboard_url, "--working-dir", ".", "--",
-        "python", "-m", "objnav_jax", "eval", "--config", str(CONFIG.relative_to(REPO)),
-        "--out", str(out), "--ray", *sets(TINY),
+        str(Path(head_env["PATH"].split(":")[0]) / "ray"),
+        "job",
+        "submit",
+        "--address",
+        ray_head.dashboard_url,
+        "--working-dir",
+        ".",
+        "--",
+        "python",
+        "-m",
+        "objnav_jax",
+        "eval",
+        "--config",
+        str(CONFIG.relative_to(REPO)),
+        "--out",
+        str(out),
+        "--ray",
+        *sets(TINY),
     ]
-    done = subprocess.run(cmd, cwd=REPO, env=head_env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    done = subprocess.run(
+        cmd, cwd=REPO, env=head_env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S, check=False
+    )
     assert done.returncode == 0, (done.stdout + done.stderr)[-3000:]
     assert "succeeded" in done.stdout + done.stderr
     assert_exactly_once(out, keys)

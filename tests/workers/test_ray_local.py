@@ -44,12 +44,15 @@ def test_ray_run_gives_the_single_process_results(local_env, tmp_path):
     keys = dataset_keys([])
     single = tmp_path / "single"
     cmd = eval_cmd(single, ["sim.num_envs=3"])
-    assert subprocess.run(cmd, env=local_env, timeout=RUN_TIMEOUT_S).returncode == 0
+    assert subprocess.run(cmd, env=local_env, timeout=RUN_TIMEOUT_S, check=False).returncode == 0
 
     distributed = tmp_path / "ray"
     proc = subprocess.Popen(
         eval_cmd(distributed, ["eval.progress=true"], "--ray"),
-        env=local_env, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        env=local_env,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
     )
     _, stderr = proc.communicate(timeout=RUN_TIMEOUT_S)
     assert proc.returncode == 0, stderr[-3000:]
@@ -88,7 +91,9 @@ def test_stop_ends_its_own_cluster_and_no_other(ray_head):
 
 
 def _episodes(n: int) -> list[Episode]:
-    return [Episode(str(i), "scene", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), "chair", (), 1.0) for i in range(n)]
+    return [
+        Episode(str(i), "scene", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), "chair", (), 1.0) for i in range(n)
+    ]
 
 
 def _record(ep: Episode) -> dict:
@@ -109,7 +114,9 @@ def test_ledger_retries_then_runs_the_last_try_alone_then_records_an_error():
     solo = ledger.take(0, 3)
     assert [e.episode_id for e in solo] == ["1"] and ledger.take(0, 3) == []
     errors = ledger.fail(0, "X: died again")
-    assert [(r["episode_id"], r["failure_reason"], r["tries"]) for r in errors] == [("1", "error: X: died again", 3)]
+    assert [(r["episode_id"], r["failure_reason"], r["tries"]) for r in errors] == [
+        ("1", "error: X: died again", 3)
+    ]
     assert [e.episode_id for e in ledger.take(0, 3)] == ["2"]
     assert not ledger.done()
     for ep in b:
