@@ -101,7 +101,7 @@ def draw_agent(image: np.ndarray, cell: np.ndarray, theta: float, scale: int = 1
     out = _rgb(image)
     length = length_px or max(6, out.shape[0] // 30)
     x, y = cell_to_pixel(np.asarray(cell, np.float32), scale)
-    tip = (int(round(x + length * np.cos(theta))), int(round(y - length * np.sin(theta))))
+    tip = (round(x + length * np.cos(theta)), round(y - length * np.sin(theta)))
     cv2.arrowedLine(out, (int(x), int(y)), tip, AGENT_COLOR, max(1, length // 6), cv2.LINE_AA, tipLength=0.4)
     return out
 

@@ -23,12 +23,12 @@ import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from reference_fusion import TorchSemExpFusion, fuse_numpy, synthetic_observation  # noqa: E402
+from reference_fusion import TorchSemExpFusion, fuse_numpy, synthetic_observation
 
-from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window, merge_window, window_update  # noqa: E402
-from objnav_jax.maps.spec import MapSpec  # noqa: E402
-from objnav_jax.maps.state import init_map  # noqa: E402
-from objnav_jax.maps.value import batched_update_value, update_value_single  # noqa: E402
+from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window, merge_window, window_update
+from objnav_jax.maps.spec import MapSpec
+from objnav_jax.maps.state import init_map
+from objnav_jax.maps.value import batched_update_value, update_value_single
 
 __all__ = ["bench_fusion", "bench_value"]
 
@@ -71,9 +71,67 @@ def _timed(fn) -> float:
     return time.perf_counter() - start
 
 
+def _interleaved_rates(impls: dict, batch: int, repeats: int) -> dict:
+    """Warm every implementation up, then time them in turn ``repeats`` times: env-steps/s medians."""
+    for fn in impls.values():  # compile and warm up outside the timed region
+        fn()
+    times = {name: [] for name in impls}
+    for _ in range(repeats):
+        for name, fn in impls.items():
+            times[name].append(_timed(fn))
+    return {name: batch / float(np.median(t)) for name, t in times.items()}
+
+
+def _fusion_batch(spec: MapSpec, batch: int, repeats: int, seed: int, variants: list, torch_fuse, single) -> dict:
+    import torch
+
+    depth, semantic, pose = _inputs(spec, batch, seed + batch)
+    d, s, p = jnp.asarray(depth), jnp.asarray(semantic), jnp.asarray(pose)
+    td, ts, tp = torch.from_numpy(depth), torch.from_numpy(semantic.astype(np.int64)), torch.from_numpy(pose)
+    box = {"states": _init_batch(spec, batch), "loop": [init_map(spec) for _ in range(batch)]}
+    np_grids = [np.zeros((spec.num_channels, spec.rows, spec.cols), np.uint8) for _ in range(batch)]
+    torch_grid = torch.zeros(batch, spec.num_channels, spec.rows, spec.cols, dtype=torch.uint8)
+
+    def ours():
+        box["states"] = batched_fuse(spec, box["states"], d, s, p)
+        box["states"].grid.block_until_ready()
+
+    def ours_loop():
+        box["loop"] = [single(spec, st, d[i], s[i], p[i]) for i, st in enumerate(box["loop"])]
+        box["loop"][-1].grid.block_until_ready()
+
+    def ref_numpy():
+        for i in range(batch):
+            np_grids[i] = fuse_numpy(spec, np_grids[i], depth[i], semantic[i], pose[i])
+
+    def ref_torch():
+        torch_fuse(torch_grid, td, ts, tp)
+
+    def variant(fn, key):
+        box[key] = _init_batch(spec, batch)
+
+        def run():
+            box[key] = fn(box[key], d, s, p)
+            box[key].grid.block_until_ready()
+
+        return run
+
+    impls = {"ours": ours, "ours_python_loop": ours_loop, "numpy": ref_numpy, "torch": ref_torch}
+    impls.update({name: variant(fn, name) for name, fn in variants})
+    rates = _interleaved_rates(impls, batch, repeats)
+    return {
+        "env_steps_per_s": {k: round(v, 2) for k, v in rates.items()},
+        "speedup_vs_numpy": round(rates["ours"] / rates["numpy"], 2),
+        "speedup_vs_torch": round(rates["ours"] / rates["torch"], 2),
+        "ours_over_vmap": round(rates["ours"] / rates["ours_vmap"], 2),
+        "ours_over_python_loop": round(rates["ours"] / rates["ours_python_loop"], 2),
+    }
+
+
 def bench_fusion(batch_sizes=(1, 8, 32), repeats: int = 5, seed: int = 0, spec: MapSpec = SPEC) -> dict:
     """Env-steps/s per implementation and batch size (medians over ``repeats``), speedups of
-    ours (``batched_fuse``) over the numpy and torch references, and the design variants."""
+    ours (``batched_fuse``) over the numpy and torch references, and the design variants (at
+    the first batch size)."""
     import torch
 
     torch_fuse = TorchSemExpFusion(spec)
@@ -86,96 +144,44 @@ def bench_fusion(batch_sizes=(1, 8, 32), repeats: int = 5, seed: int = 0, spec: 
         "batches": {},
     }
     for bi, batch in enumerate(batch_sizes):
-        depth, semantic, pose = _inputs(spec, batch, seed + batch)
-        d, s, p = jnp.asarray(depth), jnp.asarray(semantic), jnp.asarray(pose)
-        td, ts, tp = torch.from_numpy(depth), torch.from_numpy(semantic.astype(np.int64)), torch.from_numpy(pose)
-        box = {"states": _init_batch(spec, batch)}
-        box["loop"] = [init_map(spec) for _ in range(batch)]
-        np_grids = [np.zeros((spec.num_channels, spec.rows, spec.cols), np.uint8) for _ in range(batch)]
-        torch_grid = torch.zeros(batch, spec.num_channels, spec.rows, spec.cols, dtype=torch.uint8)
-
-        def ours():
-            box["states"] = batched_fuse(spec, box["states"], d, s, p)
-            box["states"].grid.block_until_ready()
-
-        def ours_loop():
-            box["loop"] = [single(spec, st, d[i], s[i], p[i]) for i, st in enumerate(box["loop"])]
-            box["loop"][-1].grid.block_until_ready()
-
-        def ref_numpy():
-            for i in range(batch):
-                np_grids[i] = fuse_numpy(spec, np_grids[i], depth[i], semantic[i], pose[i])
-
-        def ref_torch():
-            torch_fuse(torch_grid, td, ts, tp)
-
-        impls = {"ours": ours, "ours_python_loop": ours_loop, "numpy": ref_numpy, "torch": ref_torch}
         variants = [("ours_vmap", _vmapped(spec))]
         if bi == 0:
-            full = (spec.rows, spec.cols)
             variants += [
                 ("window_scatter_max", _looped(spec, spec.window_shape, "max")),
                 ("window_scatter_add", _looped(spec, spec.window_shape, "add")),
-                ("full_map_scatter_set", _looped(spec, full, "set")),
+                ("full_map_scatter_set", _looped(spec, (spec.rows, spec.cols), "set")),
             ]
-        for name, fn in variants:
-            box[name] = _init_batch(spec, batch)
-
-            def variant(fn=fn, key=name):
-                box[key] = fn(box[key], d, s, p)
-                box[key].grid.block_until_ready()
-
-            impls[name] = variant
-        for fn in impls.values():  # compile and warm up outside the timed region
-            fn()
-        times = {name: [] for name in impls}
-        for _ in range(repeats):
-            for name, fn in impls.items():
-                times[name].append(_timed(fn))
-        rates = {name: batch / float(np.median(t)) for name, t in times.items()}
-        out["batches"][str(batch)] = {
-            "env_steps_per_s": {k: round(v, 2) for k, v in rates.items()},
-            "speedup_vs_numpy": round(rates["ours"] / rates["numpy"], 2),
-            "speedup_vs_torch": round(rates["ours"] / rates["torch"], 2),
-            "ours_over_vmap": round(rates["ours"] / rates["ours_vmap"], 2),
-            "ours_over_python_loop": round(rates["ours"] / rates["ours_python_loop"], 2),
-        }
+        out["batches"][str(batch)] = _fusion_batch(spec, batch, repeats, seed, variants, torch_fuse, single)
     return out
+
+
+def _value_batch(spec: MapSpec, batch: int, repeats: int, seed: int, vmapped) -> dict:
+    depth, _, pose = _inputs(spec, batch, seed + batch)
+    d, p = jnp.asarray(depth), jnp.asarray(pose)
+    score = jnp.linspace(0.1, 0.9, batch, dtype=jnp.float32)
+    decay = jnp.full((batch,), 0.1, jnp.float32)
+    box = {"ours": _init_batch(spec, batch), "vmap": _init_batch(spec, batch)}
+
+    def ours():
+        box["ours"] = batched_update_value(spec, box["ours"], score, d, p, decay)
+        box["ours"].value.block_until_ready()
+
+    def vmap():
+        box["vmap"] = vmapped(box["vmap"], score, d, p, decay)
+        box["vmap"].value.block_until_ready()
+
+    rates = _interleaved_rates({"ours": ours, "vmap": vmap}, batch, repeats)
+    return {
+        "env_steps_per_s": {k: round(v, 2) for k, v in rates.items()},
+        "ours_over_vmap": round(rates["ours"] / rates["vmap"], 2),
+    }
 
 
 def bench_value(batch_sizes=(1, 8, 32), repeats: int = 5, seed: int = 0, spec: MapSpec = SPEC) -> dict:
     """Env-steps/s of ``batched_update_value`` (decay mode) vs a plain ``jax.vmap`` of the
     single-env update (without update_value's custom batching rule)."""
-    out: dict = {"batches": {}}
     vmapped = jax.jit(jax.vmap(partial(update_value_single, spec, "decay")), donate_argnums=0)
-    for batch in batch_sizes:
-        depth, _, pose = _inputs(spec, batch, seed + batch)
-        d, p = jnp.asarray(depth), jnp.asarray(pose)
-        score = jnp.linspace(0.1, 0.9, batch, dtype=jnp.float32)
-        decay = jnp.full((batch,), 0.1, jnp.float32)
-        box = {"ours": _init_batch(spec, batch), "vmap": _init_batch(spec, batch)}
-
-        def ours():
-            box["ours"] = batched_update_value(spec, box["ours"], score, d, p, decay)
-            box["ours"].value.block_until_ready()
-
-        def vmap():
-            box["vmap"] = vmapped(box["vmap"], score, d, p, decay)
-            box["vmap"].value.block_until_ready()
-
-        impls = {"ours": ours, "vmap": vmap}
-        for fn in impls.values():
-            fn()
-        times = {name: [] for name in impls}
-        for _ in range(repeats):
-            for name, fn in impls.items():
-                times[name].append(_timed(fn))
-        rates = {name: batch / float(np.median(t)) for name, t in times.items()}
-        out["batches"][str(batch)] = {
-            "env_steps_per_s": {k: round(v, 2) for k, v in rates.items()},
-            "ours_over_vmap": round(rates["ours"] / rates["vmap"], 2),
-        }
-    return out
+    return {"batches": {str(b): _value_batch(spec, b, repeats, seed, vmapped) for b in batch_sizes}}
 
 
 def main(argv=None) -> None:

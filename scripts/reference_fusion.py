@@ -92,7 +92,7 @@ def fuse_numpy(spec: MapSpec, grid: np.ndarray, depth: np.ndarray, semantic: np.
     inv = np.float32(1.0 / spec.resolution_m)
     agent_r = int(np.floor(np.float32(spec.rows // 2) - np.float32(pose[1]) * inv))
     agent_c = int(np.floor(np.float32(spec.cols // 2) + np.float32(pose[0]) * inv))
-    reach = int(math.ceil(spec.max_depth_m / math.cos(math.radians(spec.hfov_deg) / 2) / spec.resolution_m)) + 2
+    reach = math.ceil(spec.max_depth_m / math.cos(math.radians(spec.hfov_deg) / 2) / spec.resolution_m) + 2
     box = (
         max(agent_r - reach, 0),
         min(agent_r + reach + 1, spec.rows),
@@ -131,10 +131,10 @@ class TorchSemExpFusion:
         self.torch = torch
         self.spec = spec
         self.device = device
-        self.forward = int(math.ceil(spec.max_depth_m / spec.resolution_m))
+        self.forward = math.ceil(spec.max_depth_m / spec.resolution_m)
         half_width = spec.max_depth_m * math.tan(math.radians(spec.hfov_deg) / 2)
-        self.lateral = 2 * int(math.ceil(half_width / spec.resolution_m))
-        self.z_bins = int(math.ceil(2.0 * spec.camera_height_m / spec.resolution_m)) + 1
+        self.lateral = 2 * math.ceil(half_width / spec.resolution_m)
+        self.z_bins = math.ceil(2.0 * spec.camera_height_m / spec.resolution_m) + 1
         f = spec.focal_px
         cx, cy = (spec.width - 1) / 2.0, (spec.height - 1) / 2.0
         self.right = ((torch.arange(spec.width, dtype=torch.float32) - cx) / f).to(device)

@@ -154,7 +154,7 @@ def _looped_fuse(spec: MapSpec, states: MapState, depth, semantic, pose) -> MapS
     return states._replace(grid=lax.fori_loop(0, depth.shape[0], body, states.grid))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _fuse_for(spec: MapSpec):
     """fuse for one spec, with the batching rule that ``jax.vmap`` uses (the batching choice)."""
 

@@ -12,9 +12,9 @@ __all__ = [
     "CATEGORY_OFFSET",
     "CURRENT",
     "EXPLORED",
-    "MapState",
     "OBSTACLE",
     "VISITED",
+    "MapState",
     "init_map",
 ]
 

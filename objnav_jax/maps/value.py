@@ -117,7 +117,7 @@ def _looped_update(spec: MapSpec, mode: ValueMode, states: MapState, score, dept
     return states._replace(value=value, confidence=confidence)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _update_for(spec: MapSpec, mode: ValueMode):
     """update_value for one spec and mode, with the batching rule ``jax.vmap`` uses."""
 

@@ -17,14 +17,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
-from reference_fusion import fuse_numpy, synthetic_observation  # noqa: E402
+from reference_fusion import fuse_numpy, synthetic_observation
 
-from objnav_jax.config import load_config  # noqa: E402
-from objnav_jax.errors import UserError  # noqa: E402
-from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window  # noqa: E402
-from objnav_jax.maps.geometry import cell_to_pose_xy, pose_to_cell  # noqa: E402
-from objnav_jax.maps.spec import MapSpec  # noqa: E402
-from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, init_map  # noqa: E402
+from objnav_jax.config import load_config
+from objnav_jax.errors import UserError
+from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window
+from objnav_jax.maps.geometry import cell_to_pose_xy, pose_to_cell
+from objnav_jax.maps.spec import MapSpec
+from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, init_map
 
 SPEC = MapSpec(rows=240, cols=240, width=64, height=48)
 FUSE = jax.jit(fuse, static_argnums=0)

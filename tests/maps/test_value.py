@@ -16,11 +16,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
-from reference_fusion import synthetic_observation, view_cone_numpy  # noqa: E402
+from reference_fusion import synthetic_observation, view_cone_numpy
 
-from objnav_jax.maps.spec import MapSpec  # noqa: E402
-from objnav_jax.maps.state import init_map  # noqa: E402
-from objnav_jax.maps.value import batched_update_value, observed_mask, update_value  # noqa: E402
+from objnav_jax.maps.spec import MapSpec
+from objnav_jax.maps.state import init_map
+from objnav_jax.maps.value import batched_update_value, observed_mask, update_value
 
 SPEC = MapSpec(rows=240, cols=240, width=64, height=48)
 UPDATE = jax.jit(update_value, static_argnums=(0, 6))
