@@ -13,6 +13,10 @@ PIP := $(VENV)/bin/pip
 export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 export TOKENIZERS_PARALLELISM := false
+# one intra-op thread per process: on 2 cores torch's default (2 threads) ran the small
+# embedding batches ~10x slower than 1 thread (models/embedder); override for big machines
+OMP_NUM_THREADS ?= 1
+export OMP_NUM_THREADS
 
 .PHONY: demo test install install-dev bench table clean
 
