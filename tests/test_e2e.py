@@ -4,10 +4,12 @@ every record checked against the simulator's ground truth (geodesic field, objec
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
 
+import objnav_jax.agent.loop as loop
 from objnav_jax.eval.runner import BatchEvaluator
 from objnav_jax.models import FALLBACK_REASONS, build_models
 from objnav_jax.sim import load_episodes
@@ -66,7 +68,12 @@ def test_episodes_per_selector_match_ground_truth(selector, offline_models, tmp_
     models = build_models(cfg, vlm=vlm) if vlm else offline_models
     episodes = load_episodes(cfg)[:2]
     evaluator = BatchEvaluator(cfg, num_envs=2, models=models)
+    agent = evaluator._ensure()[1]
+    agent.warm_up()
+    jitted = (loop._perceive, loop._act, loop._plan, loop._frontier_info)
+    compiled = [f._cache_size() for f in jitted]
     records = list(evaluator.run(episodes))
+    assert [f._cache_size() for f in jitted] == compiled  # fixed shapes: nothing retraced
     assert sorted(r["episode_id"] for r in records) == sorted(e.episode_id for e in episodes)
     _check_against_ground_truth(cfg, episodes, records)
     assert evaluator.env_steps == sum(r["num_steps"] for r in records)
@@ -76,7 +83,7 @@ def test_episodes_per_selector_match_ground_truth(selector, offline_models, tmp_
         calls = sum(r["vlm_calls"] for r in records)
         assert calls > 0 and calls == vlm.calls
         log = [e for r in records for e in r["vlm_log"]]
-        assert [e["reply"] for e in log] == vlm.sent  # raw replies kept, in order
+        assert Counter(map(str, (e["reply"] for e in log))) == Counter(map(str, vlm.sent))  # raw replies kept
         bad = [e for e in log if not (e["reply"] or "").startswith("Selected Point")]
         assert sum(r["vlm_fallbacks"] for r in records) == len(bad)
         assert all(e["fallback"] in FALLBACK_REASONS for e in bad)

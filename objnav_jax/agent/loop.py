@@ -274,7 +274,10 @@ class BatchAgent:
         depth = np.full((sp.height, sp.width), sp.max_depth_m, np.float32)
         sem = np.zeros((sp.height, sp.width), np.int32)
         pose = np.zeros(3, np.float32)
-        st, _ = _perceive(sp, self.nav, self.planner, self.value_mode, st, depth, sem, pose, False, 0.0, np.float32(0.1))
+        st, _ = _perceive(
+            sp, self.nav, self.planner, self.value_mode, st, depth, sem, pose, np.bool_(False), np.float32(0.0),
+            np.float32(self.cfg.map.value_decay),
+        )
         _act(sp, self.nav, st.field, st.field_origin, pose)
         for size in self.nav.sizes:
             origin = np.zeros(2, np.int32)

@@ -58,6 +58,40 @@ class _Running:
     frames: list = field(default_factory=list)
 
 
+class _Feed:
+    """Episodes to run as (episode, index, attempt): retries first, then the source, lazily."""
+
+    def __init__(self, source: Iterable[Episode]):
+        self._source = iter(source)
+        self._retries: deque[tuple[Episode, int, int]] = deque()
+        self._next_index = 0
+        self._peeked: Episode | None = None
+
+    def __bool__(self) -> bool:
+        if self._retries or self._peeked is not None:
+            return True
+        try:
+            self._peeked = next(self._source)
+        except StopIteration:
+            return False
+        return True
+
+    def popleft(self) -> tuple[Episode, int, int]:
+        if self._retries:
+            return self._retries.popleft()
+        if not self:
+            raise IndexError("no episodes left")
+        ep, self._peeked = self._peeked, None
+        self._next_index += 1
+        return ep, self._next_index - 1, 1
+
+    def append(self, item: tuple[Episode, int, int]) -> None:
+        self._retries.append(item)
+
+    def appendleft(self, item: tuple[Episode, int, int]) -> None:
+        self._retries.appendleft(item)
+
+
 def _error_text(err: BaseException) -> str:
     msg = str(err).splitlines()[0] if str(err) else ""
     return f"error: {type(err).__name__}: {msg}"[:500]
@@ -156,8 +190,9 @@ class BatchEvaluator:
     # ------------------------------------------------------------------ the loop
 
     def run(self, episodes: Iterable[Episode]) -> Iterator[dict]:
-        """Yield one record per episode, in the order they finish."""
-        queue: deque[tuple[Episode, int, int]] = deque((ep, i, 1) for i, ep in enumerate(episodes))
+        """Yield one record per episode, in the order they finish. ``episodes`` is read lazily,
+        one episode whenever a slot is free (a feed may grow while the run goes on)."""
+        queue = _Feed(episodes)
         running: list[_Running | None] = [None] * self.num_envs
         collided = np.zeros(self.num_envs, bool)
         obs = None
