@@ -98,7 +98,7 @@ def main() -> None:
     ap.add_argument("--map-cells", type=int, default=240)
     ap.add_argument("--max-steps", type=int, default=100)
     ap.add_argument("--scenes", type=int, default=4)
-    ap.add_argument("--per-scene", type=int, default=4)
+    ap.add_argument("--per-scene", type=int, default=8)
     ap.add_argument("--seed", type=int, default=7)
     args = ap.parse_args()
 

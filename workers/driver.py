@@ -357,6 +357,19 @@ def _model_actor(cfg: Config) -> tuple[object, str]:
     return create_model_actor(cfg, name=name), name
 
 
+def _warn_if_too_small(cfg: Config) -> None:
+    """Actors that the cluster can't place wait forever: say so on stderr (an autoscaler may
+    still add nodes)."""
+    have = ray.cluster_resources()
+    cpus = cfg.ray.num_workers * cfg.ray.cpus_per_worker + cfg.ray.model_actor_cpus
+    if have.get("CPU", 0.0) < cpus or have.get("GPU", 0.0) < cfg.vlm.num_gpus:
+        print(
+            f"objnav-jax: warning: the run needs {cpus:g} CPUs and {cfg.vlm.num_gpus:g} GPUs, the cluster "
+            f"has {have.get('CPU', 0.0):g} and {have.get('GPU', 0.0):g}: some actors wait for resources",
+            file=sys.stderr,
+        )
+
+
 def _check_started(model_actor) -> None:
     """Wait for the model actor's constructor; a failure there (a missing model) is one line."""
     try:
@@ -391,6 +404,7 @@ def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
         dump_config(cfg, out_dir / "config.yaml")
         todo = [ep for ep in episodes if episode_key(ep) not in writer.done]
         remote_cfg = absolute_paths(cfg)
+        _warn_if_too_small(cfg)
         model_actor, model_name = _model_actor(remote_cfg)
         driver = _Driver(remote_cfg, writer, todo, model_actor, model_name)  # workers start now
         try:
