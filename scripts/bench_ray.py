@@ -9,7 +9,7 @@ persistent JAX compilation cache, so the figures show warm starts. Reported per 
 * ``steady_*``: the same between the first and the last finished episode (startup left out;
   approximate, as episodes finishing in that window started a little before it).
 
-Usage: ``python scripts/bench_ray.py --json results/bench_ray.json [--workers 1 2] [--envs 4]``.
+Usage: ``python scripts/bench_ray.py --json results/bench_ray.json [--workers 1 2] [--envs 4] [--per-scene 8]``.
 """
 
 from __future__ import annotations
@@ -135,13 +135,15 @@ def main() -> None:
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     print(
-        "| run | envs | episodes | wall (s) | episodes/h | env steps/s | steady episodes/h | steady env steps/s |"
+        "| run | envs | episodes | wall (s) | episodes/h | env steps/s | first episode (s) "
+        "| steady episodes/h | steady env steps/s |"
     )
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for r in results:
         print(
             f"| {r['run']} | {r['envs_total']} | {r['episodes']} | {r['wall_s']} | {r['episodes_per_hour']} | "
-            f"{r['env_steps_per_s']} | {r['steady_episodes_per_hour']} | {r['steady_env_steps_per_s']} |"
+            f"{r['env_steps_per_s']} | {r['first_episode_s']} | {r['steady_episodes_per_hour']} | "
+            f"{r['steady_env_steps_per_s']} |"
         )
 
 
