@@ -42,11 +42,9 @@ def _pgroup_alive(pgid: int) -> list[int]:
 @pytest.mark.ray
 def test_ray_run_gives_the_single_process_results(local_env, tmp_path):
     keys = dataset_keys([])
-    single = tmp_path / "single"
-    cmd = eval_cmd(single, ["sim.num_envs=3"])
-    assert subprocess.run(cmd, env=local_env, timeout=RUN_TIMEOUT_S, check=False).returncode == 0
-
-    distributed = tmp_path / "ray"
+    single, distributed = tmp_path / "single", tmp_path / "ray"
+    # both at once (the dataset exists already): one process with 3 environments, 2 workers with 2
+    alone = subprocess.Popen(eval_cmd(single, ["sim.num_envs=3"]), env=local_env)
     proc = subprocess.Popen(
         eval_cmd(distributed, ["eval.progress=true"], "--ray"),
         env=local_env,
@@ -54,7 +52,12 @@ def test_ray_run_gives_the_single_process_results(local_env, tmp_path):
         text=True,
         start_new_session=True,
     )
-    _, stderr = proc.communicate(timeout=RUN_TIMEOUT_S)
+    try:
+        _, stderr = proc.communicate(timeout=RUN_TIMEOUT_S)
+        assert alone.wait(RUN_TIMEOUT_S) == 0
+    finally:
+        alone.kill()
+        proc.kill()
     assert proc.returncode == 0, stderr[-3000:]
     assert not _pgroup_alive(proc.pid), "the in-process cluster outlived its driver"
 
