@@ -23,7 +23,7 @@ import numpy as np
 from objnav_jax.config import Config
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.dynamics import AgentState, DynamicsSpec, step_agent, wrap_angle
-from objnav_jax.sim.procedural.render import RenderSpec, Views, pack_scene, render_view
+from objnav_jax.sim.procedural.render import Records, RenderSpec, Views, column_records, pack_scene, shade_pixels
 from objnav_jax.sim.procedural.scene import GRID_CELLS, Scene, SceneObject, world_to_cell
 from objnav_jax.sim.procedural.scene_io import load_scene
 from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation, StepResult
@@ -80,23 +80,33 @@ def _episode_pose(state: AgentState, start: jax.Array) -> jax.Array:
     return jnp.stack([px, py, wrap_angle(state.yaw - ys)], axis=1).astype(jnp.float32)
 
 
-def _render_all(rspec: RenderSpec, tables: jax.Array, state: AgentState) -> Views:
-    """Render every slot: vmapped over chunks of RENDER_CHUNK slots, the chunks in sequence
-    (on a CPU a whole-batch vmap outgrows the caches: 1.3x slower at batch 32, 160x120)."""
-    chunk = min(RENDER_CHUNK, tables.shape[0])
-    return jax.lax.map(lambda a: render_view(rspec, *a), (tables, state.x, state.z, state.yaw), batch_size=chunk)
+def _chunked(fn, *args):
+    """``fn`` (one slot) over the leading axis of ``args``: vmapped over chunks of
+    RENDER_CHUNK slots, the chunks in sequence (on a CPU a whole-batch vmap outgrows the
+    caches: 1.3x slower at batch 32, 160x120)."""
+    chunk = min(RENDER_CHUNK, args[0].shape[0])
+    return jax.lax.map(lambda a: fn(*a), args, batch_size=chunk)
 
 
 @partial(jax.jit, static_argnums=(0,))
-def _render_batch(rspec: RenderSpec, tables: jax.Array, state: AgentState, start: jax.Array):
-    return _render_all(rspec, tables, state), _episode_pose(state, start)
+def _records_batch(rspec: RenderSpec, tables: jax.Array, state: AgentState, start: jax.Array):
+    records = _chunked(partial(column_records, rspec), tables, state.x, state.z, state.yaw)
+    return records, _episode_pose(state, start)
 
 
 @partial(jax.jit, static_argnums=(0, 1))
-def _step_batch(rspec: RenderSpec, dspec: DynamicsSpec, tables: jax.Array, blocked: jax.Array,
-                state: AgentState, actions: jax.Array, start: jax.Array):
+def _step_records(rspec: RenderSpec, dspec: DynamicsSpec, tables: jax.Array, blocked: jax.Array,
+                  state: AgentState, actions: jax.Array, start: jax.Array):
     state, collided = jax.vmap(partial(step_agent, dspec))(blocked, state, actions)
-    return state, collided, _render_all(rspec, tables, state), _episode_pose(state, start)
+    records, pose = _records_batch(rspec, tables, state, start)
+    return state, collided, records, pose
+
+
+# the renderer's second stage is jitted on its own: fused with the first, XLA on a CPU
+# recomputes work per pixel (render.render_view); apart, a step is 1.6x faster
+@partial(jax.jit, static_argnums=(0,))
+def _pixels_batch(rspec: RenderSpec, records: Records) -> Views:
+    return _chunked(lambda *rec: shade_pixels(rspec, Records(*rec)), *records)
 
 
 def _observation(views: Views, pose: jax.Array) -> Observation:
@@ -198,21 +208,20 @@ class ProceduralEnv:
             self._truth[slot] = SlotTruth(scene, self._field(ep, trav), self._goal_objects(ep, scene))
         self._upload_scenes()
         self._state = AgentState(*(jnp.asarray(a, jnp.float32) for a in (x, z, yaw)))
-        views, pose = _render_batch(self._rspec, self._tables, self._state, jnp.asarray(self._start))
-        self._obs = _observation(views, pose)
+        self._obs = None
 
     def observe(self) -> Observation:
         if self._obs is None:
-            views, pose = _render_batch(self._rspec, self._tables, self._state, jnp.asarray(self._start))
-            self._obs = _observation(views, pose)
+            records, pose = _records_batch(self._rspec, self._tables, self._state, jnp.asarray(self._start))
+            self._obs = _observation(_pixels_batch(self._rspec, records), pose)
         return self._obs
 
     def step(self, actions: np.ndarray) -> StepResult:
         actions = np.asarray(actions, dtype=np.int32).reshape(self._b)
         actions = np.where(self._active, actions, ACTION_STOP).astype(np.int32)
-        self._state, collided, views, pose = _step_batch(self._rspec, self._dspec, self._tables, self._blocked,
-                                                         self._state, jnp.asarray(actions), jnp.asarray(self._start))
-        self._obs = _observation(views, pose)
+        self._state, collided, records, pose = _step_records(self._rspec, self._dspec, self._tables, self._blocked,
+                                                             self._state, jnp.asarray(actions), jnp.asarray(self._start))
+        self._obs = _observation(_pixels_batch(self._rspec, records), pose)
         return StepResult(self._obs, np.asarray(collided))
 
     def agent_positions(self) -> np.ndarray:

@@ -34,7 +34,7 @@ import numpy as np
 from objnav_jax.categories import CATEGORY_COLORS
 from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, ROOM_TYPES, X_MIN, Z_MIN, Scene
 
-__all__ = ["MAX_RECORDS", "RenderSpec", "Views", "pack_scene", "render_view"]
+__all__ = ["MAX_RECORDS", "Records", "RenderSpec", "Views", "column_records", "pack_scene", "render_view", "shade_pixels"]
 
 MAX_RECORDS = 5  # visible surfaces kept per image column (beyond: the farthest one is kept);
 # apartments need at most 5 (measured over 100k random columns: 0.006% need 5)
@@ -96,6 +96,18 @@ class Views(NamedTuple):
     depth: jax.Array
     semantic: jax.Array
     instance: jax.Array
+
+
+class Records(NamedTuple):
+    """The first MAX_RECORDS visible surfaces of each image column (K = MAX_RECORDS):
+    threshold f32 [K, W] (tan of the elevation up to which rows see it; -inf: unused slot),
+    depth f32 [K, W] (z-depth where its ray enters the column), cell i32 [K, W] (packed cell),
+    rgb i32 [K, W] (shaded colour, 0xRRGGBB)."""
+
+    threshold: jax.Array
+    depth: jax.Array
+    cell: jax.Array
+    rgb: jax.Array
 
 
 def pack_scene(scene: Scene) -> np.ndarray:
@@ -174,11 +186,12 @@ def _records(a: jax.Array, key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Ar
     return rec_a, jnp.stack(rec_s), jnp.sum(jnp.isfinite(rec_a), axis=0, dtype=jnp.int32)
 
 
-def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array, yaw: jax.Array) -> Views:
-    """Render one view. packed: i32 [N * M] (pack_scene); camera at world (x, z) (metres,
-    f32 []), ``spec.camera_height_m`` above the floor, level, heading ``yaw`` (rad, f32 [],
-    CCW about +y; yaw 0 looks along -z)."""
-    h, f, cam, ceil = spec.height, spec.focal_px, spec.camera_height_m, CEILING_M
+def column_records(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array, yaw: jax.Array) -> Records:
+    """Stage 1 of :func:`render_view`: the visible surfaces of every image column.
+    packed: i32 [N * M] (pack_scene); camera at world (x, z) (metres, f32 []),
+    ``spec.camera_height_m`` above the floor, level, heading ``yaw`` (rad, f32 [], CCW about +y;
+    yaw 0 looks along -z)."""
+    cam, ceil = spec.camera_height_m, CEILING_M
     n_rows, n_cols = spec.grid_rows, spec.grid_cols
     row, col, (gx0, gz0, inv_x, inv_z) = _column_samples(spec, x, z, yaw)
 
@@ -208,15 +221,20 @@ def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array,
     rgb = (jnp.asarray(CLASS_RGB)[(r_key >> _CLASS_SHIFT) & 31] * shade[..., None]).astype(jnp.int32)
     r_rgb = (rgb[..., 0] << 16) | (rgb[..., 1] << 8) | rgb[..., 2]  # [K, W] 0xRRGGBB
 
-    # per pixel: the first record whose threshold reaches tan(phi) (thresholds are sorted)
-    t = ((h / 2 - 0.5 - jnp.arange(h, dtype=jnp.float32)) / f)[:, None]  # [H, 1] tan(phi)
     rec_a = jnp.where(jnp.isfinite(rec_a), rec_a, -jnp.inf)  # unused slots match no row
-    # materialise the [K, W] records: fused into the per-pixel loop they would be recomputed per pixel
-    rec_a, r_in, r_key, r_rgb = jax.lax.optimization_barrier((rec_a, r_in, r_key, r_rgb))
+    return Records(rec_a, r_in, r_key, r_rgb)
+
+
+def shade_pixels(spec: RenderSpec, rec: Records) -> Views:
+    """Stage 2 of :func:`render_view`: every pixel from its column's records and the planes."""
+    h, f, cam, ceil = spec.height, spec.focal_px, spec.camera_height_m, CEILING_M
+    rec_a, r_in, r_key, r_rgb = rec
+    t = ((h / 2 - 0.5 - jnp.arange(h, dtype=jnp.float32)) / f)[:, None]  # [H, 1] tan(phi)
     hit = jnp.zeros((h, spec.width), bool)
     p_in = jnp.zeros((h, spec.width), jnp.float32)
     p_key = jnp.zeros((h, spec.width), jnp.int32)
     p_rgb = jnp.zeros((h, spec.width), jnp.int32)
+    # per pixel: the first record whose threshold reaches tan(phi) (thresholds are sorted)
     for k in reversed(range(MAX_RECORDS)):  # the nearest matching record wins
         m = rec_a[k][None, :] >= t
         hit = hit | m
@@ -246,3 +264,10 @@ def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array,
         semantic=label & ((1 << _INST_SHIFT) - 1),
         instance=(label >> _INST_SHIFT) & ((1 << (_CLASS_SHIFT - _INST_SHIFT)) - 1),
     )
+
+
+def render_view(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Array, yaw: jax.Array) -> Views:
+    """Render one view (see :func:`column_records` for the arguments). Under one jit, XLA on a
+    CPU fuses the stages badly; jitting :func:`column_records` and :func:`shade_pixels`
+    separately (as ProceduralEnv does) gives the same images 1.6x faster."""
+    return shade_pixels(spec, column_records(spec, packed, x, z, yaw))
