@@ -105,6 +105,12 @@ def _perceive(spec, nav, planner, value_mode, st: AgentState, depth, sem, pose, 
     return st, (seen, goal_explored, here)
 
 
+@partial(jax.jit, donate_argnums=0)
+def _clear_collisions(st: AgentState) -> AgentState:
+    """Forget a slot's collision marks (when they box the agent in)."""
+    return st._replace(blocked=jnp.zeros_like(st.blocked))
+
+
 @partial(jax.jit, static_argnums=(0, 1))
 def _act(spec, nav, field, origin, pose):
     """One slot: (action i32 [] along its field, distance left f32 [] in coarse cells)."""
@@ -359,8 +365,14 @@ class BatchAgent:
         s = self.slots[slot]
         r2 = (BLACKLIST_RADIUS_M / self.spec.resolution_m) ** 2
         valid = valid & (dist > self.cfg.agent.goal_reached_m)  # else "reached" at once
+        allowed = valid
         for b in s.blacklist:
-            valid = valid & (np.sum((pts - np.asarray(b)) ** 2, axis=1) > r2)
+            allowed = allowed & (np.sum((pts - np.asarray(b)) ** 2, axis=1) > r2)
+        if valid.any() and not allowed.any():  # every candidate was given up on once: try again
+            s.blacklist.clear()
+            self.counters["blacklist_cleared"] += 1
+        else:
+            valid = allowed
         s.last_frontiers = pts[valid].tolist()
         return FrontierInfo(pts, valid, dist, value, near)
 
@@ -388,6 +400,9 @@ class BatchAgent:
             if ch.index is None:
                 s.mode, s.goal = "none", None
                 left.append(req.slot)
+                if not np.isfinite(req.info.dist_m).any():  # boxed in: forget the collision marks
+                    self.states[req.slot] = _clear_collisions(self.states[req.slot])
+                    self.counters["collisions_cleared"] += 1
                 continue
             goal = tuple(float(v) for v in req.info.points[ch.index])
             s.mode, s.goal, s.since_select = "explore", goal, 0
