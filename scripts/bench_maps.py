@@ -8,7 +8,8 @@ Env-steps/s (maps processed per second) of each implementation, interleaved on t
 * frontiers: ``jax_vmap`` (jit(vmap(frontiers)) on the batch), ``jax_loop`` (jit(frontiers)
   called per map), ``numpy`` (cv2.erode + connectedComponentsWithStats + moments per map, as
   VLFM / L3MVN), ``torch`` (batched max-pool edge map, then OpenCV components per map, L3MVN).
-* geodesic (apartments and mazes): ``jax_vmap``, ``jax_loop``, ``numpy`` (scikit-fmm order 2,
+* geodesic (apartments and mazes): ``jax_vmap``, ``jax_loop``, ``jax_map``
+  (``batched_geodesic_distance``: lax.map on a CPU), ``numpy`` (scikit-fmm order 2,
   SemExp's FMMPlanner), ``torch`` (batched Bellman-Ford relaxation; batch 1 apartments only: it
   needs about as many full-map iterations as the longest path, minutes at larger batches).
 * fusion: merged from scripts/bench_maps_fusion.py's ``bench_fusion`` when that file exists.
@@ -35,7 +36,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
 from reference_planning import frontiers_cv2, frontiers_torch, geodesic_skfmm, geodesic_torch
 
 from objnav_jax.maps.frontiers import frontiers
-from objnav_jax.maps.planning import geodesic_distance
+from objnav_jax.maps.planning import batched_geodesic_distance, geodesic_distance
 from tests.maps.synthetic_maps import apartment, explored_from_views, maze, random_goal
 
 SIZE = 600
@@ -114,14 +115,17 @@ def _geodesic_inputs(kind: str, batch: int, seed: int) -> tuple[np.ndarray, np.n
 def bench_geodesic(kind: str, batches, repeats: int, seed: int) -> dict:
     single = jax.jit(geodesic_distance)
     batched = jax.jit(jax.vmap(geodesic_distance))
+    mapped = jax.jit(batched_geodesic_distance)
     out = {}
     for batch in batches:
         trav, goal = _geodesic_inputs(kind, batch, seed + batch)
         jt, jg = jax.device_put(trav), jax.device_put(goal)
         _block(batched(jt, jg))
         _block(single(jt[0], jg[0]))
+        _block(mapped(jt, jg))
         impls = {
             "jax_vmap": lambda jt=jt, jg=jg: _block(batched(jt, jg)),
+            "jax_map": lambda jt=jt, jg=jg: _block(mapped(jt, jg)),
             "jax_loop": lambda jt=jt, jg=jg: _block([single(t, g) for t, g in zip(jt, jg, strict=True)]),
             "numpy": lambda t=trav, g=goal: [geodesic_skfmm(*tg, order=2) for tg in zip(t, g, strict=True)],
         }
@@ -147,12 +151,30 @@ def bench_fusion_if_present(batches, repeats: int, seed: int) -> dict:
     return bench_fusion(batch_sizes=tuple(batches), repeats=repeats, seed=seed)
 
 
+def markdown_table(result: dict) -> str:
+    """The README table: env-steps/s per op, implementation and batch, and the speedups."""
+    impls = ("jax_vmap", "jax_loop", "jax_map", "numpy", "torch")
+    lines = ["| op | batch | " + " | ".join(impls) + " | vmap / numpy | loop / numpy | map / numpy | best / torch |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for op in ("frontiers", "geodesic_apartment", "geodesic_maze"):
+        for batch, row in result.get(op, {}).items():
+            rate = {k: v["env_steps_per_s"] for k, v in row["impls"].items()}
+            up = row.get("speedup_vs_numpy", {})
+            vs_torch = max(row["speedup_vs_torch"].values()) if "speedup_vs_torch" in row else None
+            cells = [f"{rate[k]:.2f}" if k in rate else "-" for k in impls]
+            ratios = [f"{up[k]:.2f}x" if k in up else "-" for k in ("jax_vmap", "jax_loop", "jax_map")]
+            lines.append(f"| {op} | {batch} | " + " | ".join(cells + ratios) + f" | {vs_torch:.1f}x |"
+                         if vs_torch is not None else f"| {op} | {batch} | " + " | ".join(cells + ratios) + " | - |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path, required=True, help="output file")
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 8, 32])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--markdown", type=Path, help="also write the table as markdown")
     ap.add_argument("--ops", nargs="+", default=["fusion", "frontiers", "geodesic_apartment", "geodesic_maze"])
     args = ap.parse_args(argv)
     result = {
@@ -176,6 +198,8 @@ def main(argv=None) -> int:
         print(f"{op}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
         args.json.write_text(json.dumps(result, indent=2))
     print(json.dumps(result, indent=2))
+    if args.markdown:
+        args.markdown.write_text(markdown_table(result) + "\n")
     return 0
 
 

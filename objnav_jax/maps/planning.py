@@ -25,6 +25,7 @@ from objnav_jax.errors import UserError
 __all__ = [
     "DEFAULT_MAX_ROUNDS",
     "PlannerParams",
+    "batched_geodesic_distance",
     "dilate",
     "disk_offsets",
     "geodesic_distance",
@@ -234,6 +235,22 @@ def geodesic_distance(
     values = jnp.where(steps % 2 == 1, values.reshape(-1)[flip].reshape(values.shape), values)
     dist = values.reshape(-1)[a_of_grid]
     return jnp.where(dist >= 0.5 * _BIG, jnp.float32(jnp.inf), dist).astype(jnp.float32)
+
+
+def batched_geodesic_distance(
+    traversible: jnp.ndarray, goal: jnp.ndarray, max_rounds: int = DEFAULT_MAX_ROUNDS
+) -> jnp.ndarray:
+    """f32 [B, N, M] of bool [B, N, M] inputs: :func:`geodesic_distance` per map (jittable).
+
+    The batching choice lives here: on a CPU the maps are solved one after another
+    (``lax.map``: each stops at its own fixed point and stays in cache, ~1.9x vmap at B = 8 on
+    2 cores); on an accelerator they are vmapped (the loop runs to the slowest map's round)."""
+    def one(args):
+        return geodesic_distance(args[0], args[1], max_rounds)
+
+    if jax.default_backend() == "cpu":
+        return jax.lax.map(one, (traversible, goal))
+    return jax.vmap(one)((traversible, goal))
 
 
 # ----------------------------------------------------------------------------- actions

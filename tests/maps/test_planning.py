@@ -18,6 +18,7 @@ from objnav_jax.config import Config
 from objnav_jax.errors import UserError
 from objnav_jax.maps.planning import (
     PlannerParams,
+    batched_geodesic_distance,
     dilate,
     disk_offsets,
     geodesic_distance,
@@ -110,6 +111,7 @@ def test_geodesic_jit_eager_vmap_loop_no_retrace():
     batched = np.asarray(jax.jit(jax.vmap(geodesic_distance))(trav, goal))
     for b in range(3):
         np.testing.assert_array_equal(batched[b], np.asarray(counted(trav[b], goal[b])))
+    np.testing.assert_array_equal(np.asarray(jax.jit(batched_geodesic_distance)(trav, goal)), batched)
     with pytest.raises(UserError):
         geodesic_distance(trav[0], goal[0][:-1])
 
