@@ -9,7 +9,8 @@ Frames and units are in docs/CONTRACTS.md ("Map cells"): a map of N x M cells of
 Semantic map (paper III.A)   ``init_map``, ``fuse``, ``batched_fuse`` -> ``MapState``
 Value map (III.B)            ``update_value``, ``batched_update_value``, ``observed_mask``
 Frontiers (III.C)            ``frontiers`` -> ``Frontiers`` (points [K, 2], sizes [K], valid [K])
-Planning (III.D)             ``traversible``, ``geodesic_distance``, ``next_action``, ``mark_collision``
+Planning (III.D)             ``traversible``, ``geodesic_distance``, ``batched_geodesic_distance``,
+                             ``next_action``, ``mark_collision``
 Images                       ``semantic_map_image``, ``value_map_image``, ``legend``
 """
 
@@ -19,6 +20,7 @@ from objnav_jax.maps.geometry import cell_to_pose_xy, pose_to_cell
 from objnav_jax.maps.images import legend, semantic_map_image, value_map_image
 from objnav_jax.maps.planning import (
     PlannerParams,
+    batched_geodesic_distance,
     dilate,
     geodesic_distance,
     mark_collision,
@@ -41,6 +43,7 @@ __all__ = [
     "PlannerParams",
     "VISITED",
     "batched_fuse",
+    "batched_geodesic_distance",
     "batched_update_value",
     "cell_to_pose_xy",
     "dilate",
