@@ -394,7 +394,7 @@ def _model_stats(model_actor) -> dict | None:
 
 def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
     """Evaluate the configured dataset on Ray workers; writes episodes.jsonl, config.yaml and
-    summary.json/md into ``out_dir`` and returns the summary."""
+    summary.json/md into ``out_dir`` (the summary also when interrupted) and returns the summary."""
     from objnav_jax.eval.summary import summarize, write_summary
 
     out_dir = Path(out_dir)
@@ -407,24 +407,25 @@ def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
         _warn_if_too_small(cfg)
         model_actor, model_name = _model_actor(remote_cfg)
         driver = _Driver(remote_cfg, writer, todo, model_actor, model_name)  # workers start now
+        model_stats = None
         try:
             _check_started(model_actor)
             driver.run()
             model_stats = _model_stats(model_actor)
-        finally:
+        finally:  # also after Ctrl-C or a fatal error: a summary of what is done
             driver.close()
-        wall_s = time.monotonic() - t0
-        keys = {episode_key(ep) for ep in episodes}
-        records = [r for r in writer.records if episode_key(r) in keys]
-        summary = summarize(records, cfg, wall_s=wall_s, model_stats=model_stats)
-        summary["run_env_steps"] = driver.env_steps()
-        summary["run_env_steps_per_s"] = driver.env_steps() / wall_s if wall_s > 0 else None
-        summary["ray"] = {
-            "workers": driver.worker_summary(wall_s),
-            "episodes_this_run": len(todo),
-            "cluster_resources": ray.cluster_resources(),
-        }
-        write_summary(out_dir, summary)
+            wall_s = time.monotonic() - t0
+            keys = {episode_key(ep) for ep in episodes}
+            records = [r for r in writer.records if episode_key(r) in keys]
+            summary = summarize(records, cfg, wall_s=wall_s, model_stats=model_stats)
+            summary["run_env_steps"] = driver.env_steps()
+            summary["run_env_steps_per_s"] = driver.env_steps() / wall_s if wall_s > 0 else None
+            summary["ray"] = {
+                "workers": driver.worker_summary(wall_s),
+                "episodes_this_run": len(todo),
+                "cluster_resources": ray.cluster_resources(),
+            }
+            write_summary(out_dir, summary)
     if any(w["failures"] for w in summary["ray"]["workers"]):
         print(
             f"objnav-jax: some workers failed and were retried; see {out_dir}/summary.json", file=sys.stderr
