@@ -31,7 +31,6 @@ from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation
 __all__ = ["ProceduralEnv", "SlotTruth", "render_spec", "dynamics_spec", "yaw_from_quaternion", "yaw_quaternion"]
 
 _CACHE_SIZE = 256  # scenes and distance fields kept in memory
-RENDER_CHUNK = 8  # slots rendered together (vmap); chunks run in sequence
 
 
 @dataclass(frozen=True)
@@ -80,17 +79,9 @@ def _episode_pose(state: AgentState, start: jax.Array) -> jax.Array:
     return jnp.stack([px, py, wrap_angle(state.yaw - ys)], axis=1).astype(jnp.float32)
 
 
-def _chunked(fn, *args):
-    """``fn`` (one slot) over the leading axis of ``args``: vmapped over chunks of
-    RENDER_CHUNK slots, the chunks in sequence (on a CPU a whole-batch vmap outgrows the
-    caches: 1.3x slower at batch 32, 160x120)."""
-    chunk = min(RENDER_CHUNK, args[0].shape[0])
-    return jax.lax.map(lambda a: fn(*a), args, batch_size=chunk)
-
-
 @partial(jax.jit, static_argnums=(0,))
 def _records_batch(rspec: RenderSpec, tables: jax.Array, state: AgentState, start: jax.Array):
-    records = _chunked(partial(column_records, rspec), tables, state.x, state.z, state.yaw)
+    records = jax.vmap(partial(column_records, rspec))(tables, state.x, state.z, state.yaw)
     return records, _episode_pose(state, start)
 
 
@@ -106,7 +97,7 @@ def _step_records(rspec: RenderSpec, dspec: DynamicsSpec, tables: jax.Array, blo
 # recomputes work per pixel (render.render_view); apart, a step is 1.6x faster
 @partial(jax.jit, static_argnums=(0,))
 def _pixels_batch(rspec: RenderSpec, records: Records) -> Views:
-    return _chunked(lambda *rec: shade_pixels(rspec, Records(*rec)), *records)
+    return jax.vmap(partial(shade_pixels, rspec))(records)
 
 
 def _observation(views: Views, pose: jax.Array) -> Observation:
