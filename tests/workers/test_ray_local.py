@@ -1,8 +1,11 @@
 """``objnav-jax eval --ray`` on an in-process local cluster gives the single-process results;
-``LocalHead.stop`` ends its own cluster and no other; the driver's episode ledger."""
+``LocalHead.stop`` ends its own cluster and no other; the head listens on loopback only; the
+driver's episode ledger."""
 
 from __future__ import annotations
 
+import os
+import socket
 import subprocess
 import tempfile
 import urllib.error
@@ -134,3 +137,41 @@ def test_ledger_with_one_try_records_every_held_episode_once():
     errors = ledger.fail(0, "ActorDiedError: worker 0 died")
     assert sorted(r["episode_id"] for r in errors) == [e.episode_id for e in held]
     assert ledger.done() and ledger.fail(0, "again") == []
+
+
+def _listening(pids: set[int]) -> list[str]:
+    """``address:port`` of every TCP socket in LISTEN state owned by one of ``pids`` (from /proc)."""
+    inodes = {}
+    for pid in pids:
+        try:
+            for fd in Path(f"/proc/{pid}/fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("socket:["):
+                    inodes[target[8:-1]] = pid
+        except OSError:
+            continue
+    found = []
+    for table, width in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+        for line in Path(table).read_text().splitlines()[1:]:
+            cols = line.split()
+            if cols[3] == "0A" and cols[9] in inodes:  # 0A: LISTEN
+                addr, port = cols[1].split(":")
+                found.append(f"{_ip(addr, width)}:{int(port, 16)}")
+    return found
+
+
+def _ip(hex_addr: str, width: int) -> str:
+    raw = bytes.fromhex(hex_addr)
+    words = b"".join(raw[i : i + 4][::-1] for i in range(0, len(raw), 4))  # per-word little endian
+    if width == 8:
+        return socket.inet_ntop(socket.AF_INET, words)
+    return socket.inet_ntop(socket.AF_INET6, words)
+
+
+@pytest.mark.ray
+def test_session_head_listens_on_loopback_only(ray_head):
+    addresses = _listening(set(ray_head.pids()))
+    ports = {a.rsplit(":", 1)[1] for a in addresses}
+    assert {ray_head.address.rsplit(":", 1)[1], ray_head.dashboard_url.rsplit(":", 1)[1]} <= ports, addresses
+    bad = [a for a in addresses if not a.startswith(("127.0.0.1:", "::ffff:127.0.0.1:", "::1:"))]
+    assert not bad, bad
