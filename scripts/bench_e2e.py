@@ -23,9 +23,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from objnav_jax.config import load_config  # noqa: E402
-from objnav_jax.eval.runner import BatchEvaluator  # noqa: E402
-from objnav_jax.sim import load_episodes  # noqa: E402
+from objnav_jax.config import load_config
+from objnav_jax.eval.runner import BatchEvaluator
+from objnav_jax.sim import load_episodes
 
 CONFIGS = {
     "random": "configs/selectors/random_walk.yaml",

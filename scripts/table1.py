@@ -21,8 +21,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # torch on 2 shared cores: 1 thre
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from objnav_jax.config import load_config  # noqa: E402
-from objnav_jax.eval.runner import run_evaluation  # noqa: E402
+from objnav_jax.config import load_config
+from objnav_jax.eval.runner import run_evaluation
 
 SELECTORS = {  # Table I row -> config
     "random_walk": "configs/selectors/random_walk.yaml",

@@ -9,7 +9,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-import objnav_jax.agent.loop as loop
+from objnav_jax.agent import loop
 from objnav_jax.eval.runner import BatchEvaluator
 from objnav_jax.models import FALLBACK_REASONS, build_models
 from objnav_jax.sim import load_episodes

@@ -6,7 +6,15 @@
 
 from objnav_jax.agent.detection import Detector, NoiseParams, noisy_labels, resolve_detector
 from objnav_jax.agent.loop import BatchAgent
-from objnav_jax.agent.selectors import Choice, FrontierInfo, LmSelector, SelectRequest, make_selector, nearest_index, value_index
+from objnav_jax.agent.selectors import (
+    Choice,
+    FrontierInfo,
+    LmSelector,
+    SelectRequest,
+    make_selector,
+    nearest_index,
+    value_index,
+)
 from objnav_jax.agent.state import AgentState, init_state
 
 __all__ = [

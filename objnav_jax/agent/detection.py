@@ -18,8 +18,9 @@ none ships offline, so it must be passed to the agent.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -44,7 +45,7 @@ class NoiseParams(NamedTuple):
     focal_px: float
 
     @classmethod
-    def from_config(cls, det: DetectionConfig, focal_px: float) -> "NoiseParams":
+    def from_config(cls, det: DetectionConfig, focal_px: float) -> NoiseParams:
         return cls(det.miss_rate, det.false_positive_rate, det.offset_m, float(focal_px))
 
 

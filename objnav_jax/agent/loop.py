@@ -3,24 +3,24 @@ frontier choice -> geodesic field -> action, for B environment slots at once.
 
 Per step (``BatchAgent.act``):
 
-1. semantics: the simulator's labels, noisy labels (jit, vmap) or a detector;
-2. value scores: every ``agent.caption_frames`` steps a caption T_image of the last frames per
-   slot and cos_sim(T_image, T_target) (one batched caption and one embed call for all due slots);
-3. ``_perceive`` (one jit, vmap, state donated): map fusion, value update, collision marks,
+1. semantics: the simulator's labels, noisy labels (one jit, vmap over B) or a detector;
+2. value scores: every ``agent.caption_frames`` steps all slots are captioned from their last
+   frames and scored cos_sim(T_image, T_target) (one caption and one embed call for all slots);
+3. ``_perceive`` per slot (jit, state donated): map fusion, value update, collision marks,
    explored box, "target mapped", distance left along the current field, "goal explored";
 4. host decisions (small arrays): re-select a frontier when the goal is reached, explored,
    unreachable, ``reselect_every_steps`` old or no progress for ``stuck_steps``; plan to the
    target cells once the target category is mapped; replan the same goal after a collision;
 5. for the slots that need it, one jitted call each: ``_frontier_info`` (frontiers, distances
    from the agent, values, nearby categories), the selector (batched over slots), ``_plan``
-   (the geodesic field of the new goal, written into the batched state in place);
-6. ``_act`` (jit, vmap): the next action along every slot's field; STOP when the mapped target
+   (the geodesic field of the new goal, written into the slot's state in place);
+6. ``_act`` per slot (jit): the next action along the slot's field; STOP when the mapped target
    is within ``stop_distance_m``.
 
-Batching choice (measured, scripts/bench_e2e.py): per-step map ops run vmapped over all B slots;
-planning runs as a loop of single-slot jitted calls over the slots that replan (a vmapped
-geodesic field over 16 crops of 128^2 took 33x one crop on a CPU, and most slots do not replan
-on a given step). Both live here and nowhere else.
+Batching choice (measured on the 2-core CPU): every map op runs as a loop of single-slot jitted
+calls, each slot's state donated. A vmapped fuse over 8 slots took 17.8 ms against 9.8 ms for the
+loop; a vmapped geodesic field over 16 crops of 128^2 took 33x one crop, and only the few slots
+that replan on a step need one. The loops are in ``BatchAgent.act`` and nowhere else.
 """
 
 from __future__ import annotations
@@ -28,9 +28,10 @@ from __future__ import annotations
 import math
 import zlib
 from collections import Counter, deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import partial
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -38,7 +39,15 @@ import numpy as np
 from jax import lax
 
 from objnav_jax.agent.detection import Detector, NoiseParams, noisy_labels, resolve_detector
-from objnav_jax.agent.navigation import GOAL_AGENT, GOAL_POINT, GOAL_TARGET, NavParams, field_at, follow, plan_field
+from objnav_jax.agent.navigation import (
+    GOAL_AGENT,
+    GOAL_POINT,
+    GOAL_TARGET,
+    NavParams,
+    field_at,
+    follow,
+    plan_field,
+)
 from objnav_jax.agent.scoring import TextScorer
 from objnav_jax.agent.selectors import Choice, FrontierInfo, SelectRequest, make_selector
 from objnav_jax.agent.state import AgentState, init_state
@@ -51,7 +60,14 @@ from objnav_jax.maps.planning import PlannerParams, mark_collision
 from objnav_jax.maps.spec import MapSpec
 from objnav_jax.maps.state import CURRENT, EXPLORED, OBSTACLE
 from objnav_jax.maps.value import update_value
-from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_STOP, ACTION_TURN_LEFT, ACTION_TURN_RIGHT, Episode, Observation
+from objnav_jax.sim.types import (
+    ACTION_MOVE_FORWARD,
+    ACTION_STOP,
+    ACTION_TURN_LEFT,
+    ACTION_TURN_RIGHT,
+    Episode,
+    Observation,
+)
 
 __all__ = ["BatchAgent", "FrontierParams"]
 
@@ -458,7 +474,6 @@ class BatchAgent:
 
     def act(self, obs: Observation, collided: np.ndarray) -> np.ndarray:
         """One decision for every slot: int32 [B] actions (sim.types order)."""
-        cfg = self.cfg.agent
         pose = np.asarray(obs.pose, np.float32)
         collided = np.asarray(collided, bool)
         sem = self._semantics(obs)

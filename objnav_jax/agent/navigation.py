@@ -21,7 +21,7 @@ from jax import lax
 from objnav_jax.maps.planning import PlannerParams, dilate, geodesic_distance, next_action
 from objnav_jax.maps.spec import MapSpec
 
-__all__ = ["NavParams", "PLAN_SCALE", "PLAN_SIZES", "GOAL_AGENT", "GOAL_POINT", "GOAL_TARGET", "plan_field", "follow"]
+__all__ = ["GOAL_AGENT", "GOAL_POINT", "GOAL_TARGET", "PLAN_SCALE", "PLAN_SIZES", "NavParams", "follow", "plan_field"]
 
 PLAN_SCALE = 2  # fine cells per coarse cell along each axis
 PLAN_SIZES = (64, 96, 128, 192)  # coarse crop sides tried in order (the full map is appended)
@@ -49,7 +49,7 @@ class NavParams:
     planner: PlannerParams
 
     @classmethod
-    def from_config(cls, cfg) -> "NavParams":
+    def from_config(cls, cfg) -> NavParams:
         spec = MapSpec.from_config(cfg)
         s = PLAN_SCALE
         coarse = (spec.rows // s, spec.cols // s)

@@ -7,7 +7,7 @@ the texts of all environments at once (one batched ``embed`` for the misses).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

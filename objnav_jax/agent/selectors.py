@@ -17,7 +17,8 @@ action policy (see :mod:`objnav_jax.agent.loop`).
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple, Protocol, Sequence
+from collections.abc import Callable, Sequence
+from typing import NamedTuple, Protocol
 
 import numpy as np
 

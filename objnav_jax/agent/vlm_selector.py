@@ -11,7 +11,7 @@ a reply that names no candidate (timeout, empty, no point, off the candidates) f
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

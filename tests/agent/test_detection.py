@@ -66,6 +66,6 @@ def test_detector_mode_needs_a_backend():
     cfg = load_config(None, ["detection.mode=detector"])
     with pytest.raises(UserError):
         resolve_detector(cfg, None)
-    fn = lambda rgb: np.zeros(rgb.shape[:3], np.int32)  # noqa: E731
+    fn = lambda rgb: np.zeros(rgb.shape[:3], np.int32)
     assert resolve_detector(cfg, fn) is fn
     assert resolve_detector(load_config(None, []), fn) is None

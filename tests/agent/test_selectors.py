@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from objnav_jax.agent.scoring import TextScorer
-from objnav_jax.agent.selectors import FrontierInfo, LmSelector, SelectRequest, frontier_sentence, nearest_index, value_index
+from objnav_jax.agent.selectors import (
+    FrontierInfo,
+    LmSelector,
+    SelectRequest,
+    frontier_sentence,
+    nearest_index,
+    value_index,
+)
 from objnav_jax.categories import CATEGORIES
 from objnav_jax.config import load_config
 from objnav_jax.models import build_models

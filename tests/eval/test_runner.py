@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import json
 
-import pytest
-
-import objnav_jax.eval.runner as runner
 from objnav_jax.cli import main
+from objnav_jax.eval import runner
 from objnav_jax.eval.results import episode_key, read_records
 from objnav_jax.eval.runner import BatchEvaluator
 from objnav_jax.sim import load_episodes
