@@ -63,6 +63,10 @@ def _run(args: argparse.Namespace) -> int:
         if args.ray_address:
             overrides.append(f"ray.address={args.ray_address}")
         cfg = load_config(args.config, overrides)
+        if cfg.sim.backend == "habitat":  # the install hint before any file is touched
+            from objnav_jax.sim.habitat import require_habitat_sim
+
+            require_habitat_sim()
         if args.ray or args.ray_address:
             from workers.driver import run_distributed
 

@@ -57,13 +57,7 @@ def make_env(cfg: "Config", num_envs: int | None = None) -> BatchedEnv:
 
 
 def load_episodes(cfg: "Config") -> list[Episode]:
-    """Episodes to evaluate, in dataset order, truncated to ``dataset.max_episodes`` if set.
-
-    A habitat config fails here first, with the install hint, when habitat-sim is missing."""
-    if cfg.sim.backend == "habitat":
-        from objnav_jax.sim.habitat import require_habitat_sim
-
-        require_habitat_sim()
+    """Episodes to evaluate, in dataset order, truncated to ``dataset.max_episodes`` if set."""
     if cfg.dataset.path:
         from objnav_jax.sim.episodes import read_episodes
 
