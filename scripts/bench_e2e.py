@@ -40,11 +40,14 @@ def bench(selector: str, num_envs: int, steps: int, warmup: int, warmup_steps: i
               "dataset.episodes_per_scene=12", "eval.progress=false"]
     cfg = load_config(CONFIGS[selector], common)
     episodes = load_episodes(cfg)
+    if models is None and selector in ("value", "lm"):
+        from objnav_jax.models import build_models
+
+        models = build_models(cfg)  # shared by the runs below (an evaluator closes only models it built)
     warm = BatchEvaluator(load_config(CONFIGS[selector], common + [f"sim.max_steps={warmup_steps}"]),
                           num_envs, models=models)
     for _ in warm.run(episodes[:warmup]):
         pass
-    models = warm.models
     timed = BatchEvaluator(cfg, num_envs, models=models)
     timed._ensure()[1].warm_up()  # every planning crop size compiled before the clock starts
     t0, c0 = time.perf_counter(), time.process_time()
