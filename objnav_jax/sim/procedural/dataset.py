@@ -33,7 +33,7 @@ from objnav_jax.config import Config
 from objnav_jax.sim.episodes import write_episodes
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.scene import Scene, cell_to_world, generate_scene, world_to_cell
-from objnav_jax.sim.procedural.scene_io import FORMAT_VERSION, load_scene, save_scene
+from objnav_jax.sim.procedural.scene_io import FORMAT_VERSION, save_scene
 from objnav_jax.sim.types import Episode, ObjectGoal
 
 __all__ = ["ensure_dataset", "generate_dataset", "sample_episodes", "scene_id", "scene_seed"]
@@ -151,8 +151,7 @@ def generate_dataset(cfg: Config, num_scenes: int, per_scene: int, seed: int, ou
         sid = scene_id(seed, k)
         path = scenes_dir / sid
         scene = generate_scene(scene_seed(seed, k))
-        if not path.is_file() or load_scene(path).seed != scene.seed:
-            save_scene(path, scene)
+        save_scene(path, scene)  # always: a file left by an older generator must not survive
         rng = np.random.default_rng(np.random.SeedSequence([seed, k, 1]))
         episodes += sample_episodes(scene, sid, per_scene, cfg.sim.agent_radius_m, rng, id_offset=len(episodes))
     return write_episodes(Path(out), episodes)
