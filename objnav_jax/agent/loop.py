@@ -66,6 +66,7 @@ from objnav_jax.sim.types import (
     ACTION_TURN_LEFT,
     ACTION_TURN_RIGHT,
     Episode,
+    EpisodeError,
     Observation,
 )
 
@@ -77,6 +78,19 @@ BLACKLIST_RADIUS_M = 0.5  # a given-up goal excludes frontiers this close
 GOAL_EXPLORED_CELLS = 5  # a frontier goal is explored when this square around it is
 MIN_SELECT_STEPS = 3  # an explored goal is kept at least this many steps (hysteresis)
 
+
+
+def _target_category_id(name: str) -> int:
+    """Our category id for an episode's category, accepting the datasets' spellings
+    (HSSD's ``couch``, MP3D's ``tv``); EpisodeError if it has none of ours."""
+    if name in CATEGORIES:
+        return category_id(name)
+    from objnav_jax.sim.habitat.semantics import category_for_name  # pure Python, no habitat_sim
+
+    found = category_for_name(name)
+    if not found:
+        raise EpisodeError(f"episode category {name!r} maps to none of objnav-jax's categories")
+    return found
 
 class FrontierParams(NamedTuple):
     """Static sizes of :func:`_frontier_info` (hashable)."""
@@ -260,7 +274,7 @@ class BatchAgent:
         """Start ``episodes[j]`` in slot ``slots[j]`` (call after the env's reset_slots)."""
         for slot, ep in zip(slots, episodes):
             cat = ep.object_category
-            channel = MAP_CATEGORY_OFFSET + category_id(cat) - 1
+            channel = MAP_CATEGORY_OFFSET + _target_category_id(cat) - 1
             salt = zlib.crc32(f"{ep.scene_id}::{ep.episode_id}".encode()) & 0xFFFFFFFF
             self.states[slot] = init_state(self.spec, self.nav, jnp.int32(channel))
             rng = np.random.default_rng([self.cfg.agent.seed, salt])

@@ -29,6 +29,7 @@ from objnav_jax.eval.metrics import EpisodeMetrics
 from objnav_jax.eval.results import ResultsWriter, episode_key
 from objnav_jax.eval.summary import summarize, write_summary
 from objnav_jax.sim import load_episodes, make_env
+from objnav_jax.sim.episodes import is_multi_floor
 from objnav_jax.sim.types import Episode
 
 __all__ = ["BatchEvaluator", "failure_reason", "run_evaluation"]
@@ -165,6 +166,7 @@ class BatchEvaluator:
             "episode_id": ep.episode_id,
             "scene_id": ep.scene_id,
             "object_category": ep.object_category,
+            "multi_floor": is_multi_floor(ep, self.cfg.dataset.floor_height_m),
             "success": success,
             "spl": r["spl"] if error is None else 0.0,
             "soft_spl": r["soft_spl"] if error is None else 0.0,

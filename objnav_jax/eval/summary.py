@@ -63,6 +63,12 @@ def summarize(
         per_cat[r["object_category"]].append(r)
     summary["per_category"] = {c: _rates(rs) for c, rs in sorted(per_cat.items())}
     summary["failure_reasons"] = dict(sorted(Counter(failure_key(r["failure_reason"]) for r in records).items()))
+    # the paper's method is single-floor: report its setting apart from episodes across floors
+    multi = [r for r in records if r.get("multi_floor")]
+    summary["multi_floor_episodes"] = len(multi)
+    if multi:
+        summary["single_floor"] = _rates([r for r in records if not r.get("multi_floor")])
+        summary["multi_floor"] = _rates(multi)
     env_steps = int(sum(int(r["num_steps"]) for r in records))
     if wall_s is None:
         wall_s = float(sum(float(r.get("wall_s") or 0.0) for r in records))

@@ -49,3 +49,17 @@ def test_failure_key():
     assert failure_key(None) == "success"
     assert failure_key("error: KeyError: 'x'") == "error"
     assert failure_key("no_path") == "no_path"
+
+
+def test_multi_floor_episodes_are_reported_apart():
+    cfg = load_config(None)
+    records = [
+        _rec("bed", True, 0.5, None, 100),
+        _rec("bed", False, 0.0, "max_steps", 500) | {"multi_floor": True},
+        _rec("chair", True, 1.0, None, 40) | {"multi_floor": False},
+    ]
+    s = summarize(records, cfg, wall_s=1.0)
+    assert s["multi_floor_episodes"] == 1
+    assert s["single_floor"]["episodes"] == 2 and s["single_floor"]["success_rate"] == 1.0
+    assert s["multi_floor"]["episodes"] == 1 and s["multi_floor"]["success_rate"] == 0.0
+    assert "single_floor" not in summarize(records[:1], cfg, wall_s=1.0)
