@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 from typing import Any, Iterable
 
-__all__ = ["EPISODES_FILE", "ResultsWriter", "episode_key", "read_records"]
+__all__ = ["EPISODES_FILE", "ResultsWriter", "episode_key", "finite_or_null", "read_records"]
 
 EPISODES_FILE = "episodes.jsonl"
 
@@ -34,14 +34,14 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def _clean(value: Any) -> Any:
+def finite_or_null(value: Any) -> Any:
     """Replace non-finite floats by None so that every line is strict JSON."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: finite_or_null(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [finite_or_null(v) for v in value]
     return value
 
 
@@ -101,7 +101,7 @@ class ResultsWriter:
         key = episode_key(record)
         if key in self.done:
             return False
-        line = json.dumps(_clean(record), default=_json_default) + "\n"
+        line = json.dumps(finite_or_null(record), default=_json_default) + "\n"
         self._file.write(line.encode())
         self._file.flush()
         os.fsync(self._file.fileno())

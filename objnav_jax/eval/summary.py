@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from objnav_jax.config import Config, config_to_dict
+from objnav_jax.eval.results import finite_or_null
 
 __all__ = ["SUMMARY_JSON", "SUMMARY_MD", "failure_key", "summarize", "summary_markdown", "write_summary"]
 
@@ -131,15 +132,5 @@ def write_summary(out_dir: str | Path, summary: dict) -> None:
     """Write ``out_dir/summary.json`` (strict JSON, non-finite floats as null) and ``summary.md``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-
-    def clean(v: Any) -> Any:
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        return v
-
-    (out_dir / SUMMARY_JSON).write_text(json.dumps(clean(summary), indent=2) + "\n")
+    (out_dir / SUMMARY_JSON).write_text(json.dumps(finite_or_null(summary), indent=2) + "\n")
     (out_dir / SUMMARY_MD).write_text(summary_markdown(summary))
