@@ -70,11 +70,15 @@ def _run(args: argparse.Namespace) -> int:
         if args.ray or args.ray_address:
             from workers.driver import run_distributed
 
-            run_distributed(cfg, Path(args.out), resume=args.resume)
+            summary = run_distributed(cfg, Path(args.out), resume=args.resume)
         else:
             from objnav_jax.eval.runner import run_evaluation
 
-            run_evaluation(cfg, Path(args.out), resume=args.resume)
+            summary = run_evaluation(cfg, Path(args.out), resume=args.resume)
+        from objnav_jax.eval.summary import summary_markdown
+
+        print(summary_markdown(summary))
+        print(f"results: {Path(args.out) / 'episodes.jsonl'}, {Path(args.out) / 'summary.json'}")
         return 0
     if args.command == "episodes":
         cfg = load_config(args.config, overrides)
