@@ -143,46 +143,50 @@ def _eikonal(ax: jnp.ndarray, ay: jnp.ndarray) -> jnp.ndarray:
     return 0.5 * (a + b + jnp.sqrt(2.0 - (a - b) ** 2))
 
 
-def _sweep(values: jnp.ndarray, active: jnp.ndarray, reverse: bool, unroll: int) -> jnp.ndarray:
+def _wrap_masks(m: int, n: int) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """f32 [m, n] additive masks of a cyclic layout: ``_BIG`` where slot [k, i] (column
+    j = (k - i) mod m) has no column neighbour j - 1 (``no_left``: j = 0) or j + 1 (``no_right``)."""
+    col = jnp.mod(jnp.arange(m, dtype=jnp.int32)[:, None] - jnp.arange(n, dtype=jnp.int32)[None, :], m)
+    return jnp.where(col > 0, 0.0, _BIG).astype(jnp.float32), jnp.where(col < m - 1, 0.0, _BIG).astype(jnp.float32)
+
+
+def _sweep(values: jnp.ndarray, active: jnp.ndarray, masks, reverse: bool, unroll: int) -> jnp.ndarray:
     """One Gauss-Seidel sweep over the rows k of a cyclic layout [m, n], forward or reverse.
 
     Slot [k, i] (cell (i, j), j = (k - i) mod m) has its column neighbours (i, j -+ 1) at
-    [k -+ 1, i] (none across the wrap, j = 0 or m - 1) and its row neighbours (i -+ 1, j) at
-    [k -+ 1, i -+ 1]. Cells of one row are independent: the sweep is a scan over k carrying the
-    freshly updated previous row; the first step reads the wrapped row's old values (so
-    information crosses the wrap one sweep late)."""
+    [k -+ 1, i] (none across the wrap, j = 0 or m - 1: ``masks`` of :func:`_wrap_masks`) and its
+    row neighbours (i -+ 1, j) at [k -+ 1, i -+ 1]. Cells of one row are independent: the sweep
+    is a scan over k carrying the freshly updated previous row, padded by one ``_BIG`` slot so
+    that its shifted view is a slice; the neighbours from the not yet updated row are shifted
+    before the scan (XLA:CPU runs shifted dynamic slices inside the loop several times slower).
+    The first step reads the wrapped row's old values (information crosses the wrap one sweep
+    late)."""
     m, n = values.shape
+    no_left, no_right = masks
+    big_col = jnp.full((m, 1), _BIG, jnp.float32)
     big = jnp.full((1,), _BIG, jnp.float32)
-    slot = jnp.arange(n, dtype=jnp.int32)
     other = jnp.roll(values, 1 if reverse else -1, axis=0)  # old row k - 1 (reverse) or k + 1
+    if reverse:  # done = new row k + 1: its column neighbour needs j < m - 1, its row one is slot i + 1
+        old_col = other + no_left
+        old_row = jnp.concatenate([big_col, other[:, :-1]], axis=1)
+        done_mask = no_right
+    else:  # done = new row k - 1
+        old_col = other + no_right
+        old_row = jnp.concatenate([other[:, 1:], big_col], axis=1)
+        done_mask = no_left
 
-    def body(done, xs):
-        cur, old, act, k = xs
-        col = jnp.mod(k - slot, m)
-        if reverse:  # done = new row k + 1
-            ax = jnp.minimum(jnp.where(col < m - 1, done, _BIG), jnp.where(col > 0, old, _BIG))
-            ay = jnp.minimum(jnp.concatenate([done[1:], big]), jnp.concatenate([big, old[:-1]]))
-        else:  # done = new row k - 1
-            ax = jnp.minimum(jnp.where(col > 0, done, _BIG), jnp.where(col < m - 1, old, _BIG))
-            ay = jnp.minimum(jnp.concatenate([big, done[:-1]]), jnp.concatenate([old[1:], big]))
+    def body(padded, xs):
+        cur, col_n, row_n, mask, act = xs
+        done, shifted = (padded[:-1], padded[1:]) if reverse else (padded[1:], padded[:-1])
+        ax = jnp.minimum(done + mask, col_n)
+        ay = jnp.minimum(shifted, row_n)
         new = jnp.where(act, jnp.minimum(cur, _eikonal(ax, ay)), cur)
-        return new, new
+        return (jnp.concatenate([new, big]) if reverse else jnp.concatenate([big, new])), new
 
-    ks = jnp.arange(m, dtype=jnp.int32)
     first = values[0] if reverse else values[-1]
-    _, out = jax.lax.scan(body, first, (values, other, active, ks), reverse=reverse, unroll=unroll)
+    init = jnp.concatenate([first, big]) if reverse else jnp.concatenate([big, first])
+    _, out = jax.lax.scan(body, init, (values, old_col, old_row, done_mask, active), reverse=reverse, unroll=unroll)
     return out
-
-
-def _settled(values: jnp.ndarray, active: jnp.ndarray) -> jnp.ndarray:
-    """bool []: no active slot of a cyclic layout [m, n] would drop under one Jacobi update."""
-    m, n = values.shape
-    col = jnp.mod(jnp.arange(m, dtype=jnp.int32)[:, None] - jnp.arange(n, dtype=jnp.int32)[None, :], m)
-    prev, nxt = jnp.roll(values, 1, axis=0), jnp.roll(values, -1, axis=0)
-    ax = jnp.minimum(jnp.where(col > 0, prev, _BIG), jnp.where(col < m - 1, nxt, _BIG))
-    big = jnp.full((m, 1), _BIG, jnp.float32)
-    ay = jnp.minimum(jnp.concatenate([big, prev[:, :-1]], axis=1), jnp.concatenate([nxt[:, 1:], big], axis=1))
-    return ~jnp.any(active & (_eikonal(ax, ay) < values))
 
 
 def geodesic_distance(
@@ -204,9 +208,9 @@ def geodesic_distance(
 
     Fast sweeping: each loop step is a half round, two Gauss-Seidel sweeps (forward and back)
     over the wrapped anti-diagonals of one cyclic layout (no padding), then the columns flip
-    (the other two sweep orders come next). The update only lowers values; the loop (``lax.while_loop``) ends at the
-    fixed point: when one Jacobi update of the whole grid would lower nothing, or when two half
-    rounds in a row changed nothing, or after ``max_rounds`` rounds."""
+    (the other two sweep orders come next). Every update reads all four neighbours and only
+    lowers values, so a sweep that lowers nothing has reached the fixed point: the loop
+    (``lax.while_loop``) ends there, or after ``max_rounds`` rounds."""
     trav = jnp.asarray(traversible, jnp.bool_)
     goal = jnp.asarray(goal, jnp.bool_)
     if trav.ndim != 2 or trav.shape != goal.shape:
@@ -216,21 +220,22 @@ def geodesic_distance(
     active = (trav & ~goal).reshape(-1)[grid_of_a]
     init = jnp.where(goal.reshape(-1)[grid_of_a], jnp.float32(0.0), _BIG).astype(jnp.float32)
 
+    masks = _wrap_masks(m, n)
+
     def half_round(state):
-        values, act, other_act, steps, _, changed = state
-        v = _sweep(values, act, False, unroll)
-        v = _sweep(v, act, True, unroll)
-        now = jnp.any(v < values)
-        settled = _settled(v, act) | ~(now | changed)
-        return v.reshape(-1)[flip].reshape(v.shape), other_act, act, steps + 1, settled, now
+        values, act, other_act, steps, _ = state
+        forward = _sweep(values, act, masks, False, unroll)
+        back = _sweep(forward, act, masks, True, unroll)
+        settled = ~jnp.any(forward < values) | ~jnp.any(back < forward)
+        return back.reshape(-1)[flip].reshape(back.shape), other_act, act, steps + 1, settled
 
     def not_done(state):
-        _, _, _, steps, settled, _ = state
+        _, _, _, steps, settled = state
         return ~settled & (steps < 2 * max_rounds)
 
     active_b = active.reshape(-1)[flip].reshape(active.shape)
-    state = (init, active, active_b, jnp.int32(0), jnp.bool_(False), jnp.bool_(True))
-    values, _, _, steps, _, _ = jax.lax.while_loop(not_done, half_round, state)
+    state = (init, active, active_b, jnp.int32(0), jnp.bool_(False))
+    values, _, _, steps, _ = jax.lax.while_loop(not_done, half_round, state)
     # After an odd number of half rounds the values are in the flipped layout.
     values = jnp.where(steps % 2 == 1, values.reshape(-1)[flip].reshape(values.shape), values)
     dist = values.reshape(-1)[a_of_grid]
