@@ -54,8 +54,8 @@ from objnav_jax.agent.state import AgentState, init_state
 from objnav_jax.categories import CATEGORIES, MAP_CATEGORY_OFFSET, category_id
 from objnav_jax.config import Config
 from objnav_jax.maps.frontiers import frontiers
-from objnav_jax.maps.fusion import fuse
-from objnav_jax.maps.geometry import pose_to_cell, window_origin
+from objnav_jax.maps.fusion import fuse_reporting
+from objnav_jax.maps.geometry import pose_to_cell
 from objnav_jax.maps.planning import PlannerParams, mark_collision
 from objnav_jax.maps.spec import MapSpec
 from objnav_jax.maps.state import CURRENT, EXPLORED, OBSTACLE
@@ -111,17 +111,18 @@ def _perceive(spec, nav, planner, value_mode, st: AgentState, depth, sem, pose, 
     decay f32 [] -> (state, (target mapped bool [], goal explored bool [], distance left f32 []
     along the current field in coarse cells)); the state is donated. ``value_mode`` (static):
     map.value_fusion, or None to skip the value map."""
-    maps = fuse(spec, st.maps, depth, sem, pose)
+    maps, origin, added = fuse_reporting(spec, st.maps, depth, sem, pose)
     if value_mode is not None:
         maps = update_value(spec, maps, score, depth, pose, decay, mode=value_mode)
     # a pose far outside the map makes mark_collision drop its patch: no copy of the plane
     far = jnp.array([1e6, 1e6, 0.0], jnp.float32)
     blocked = mark_collision(st.blocked, jnp.where(collided, pose, far), planner)
+    # What this observation added (not the fused grid, see fuse_reporting): channels only
+    # gain cells, so the target is mapped once any observation added it, and the explored box
+    # grows by the box of the cells this one explored.
     shape = spec.window_shape
-    origin = window_origin(spec, pose, shape)
-    win = lax.dynamic_slice(maps.grid[EXPLORED], (origin[0], origin[1]), shape) > 0
-    target_win = lax.dynamic_slice(maps.grid, (st.target_channel, origin[0], origin[1]), (1, *shape))
-    seen = st.target_seen | jnp.any(target_win > 0)
+    win = added[EXPLORED] > 0
+    seen = st.target_seen | jnp.any(lax.dynamic_index_in_dim(added, st.target_channel, 0, keepdims=False) > 0)
     rows, cols = win.any(1), win.any(0)
     lo = origin + jnp.stack([jnp.argmax(rows), jnp.argmax(cols)]).astype(jnp.int32)
     hi = origin + jnp.array(shape, jnp.int32) - 1 - jnp.stack([jnp.argmax(rows[::-1]), jnp.argmax(cols[::-1])]).astype(jnp.int32)

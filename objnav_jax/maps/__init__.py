@@ -6,7 +6,7 @@ Frames and units are in docs/CONTRACTS.md ("Map cells"): a map of N x M cells of
 ``resolution_m`` metres has the episode origin at cell (N // 2, M // 2), rows grow towards
 -y, columns towards +x.
 
-Semantic map (paper III.A)   ``init_map``, ``fuse``, ``batched_fuse`` -> ``MapState``
+Semantic map (paper III.A)   ``init_map``, ``fuse``, ``batched_fuse``, ``fuse_reporting`` -> ``MapState``
 Value map (III.B)            ``update_value``, ``batched_update_value``, ``observed_mask``
 Frontiers (III.C)            ``frontiers`` -> ``Frontiers`` (points [K, 2], sizes [K], valid [K])
 Planning (III.D)             ``traversible``, ``geodesic_distance``, ``batched_geodesic_distance``,
@@ -14,7 +14,7 @@ Planning (III.D)             ``traversible``, ``geodesic_distance``, ``batched_g
 Images                       ``semantic_map_image``, ``value_map_image``, ``legend``
 """
 
-from objnav_jax.maps.fusion import batched_fuse, fuse
+from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_reporting
 from objnav_jax.maps.frontiers import Frontiers, frontier_cells, frontiers
 from objnav_jax.maps.geometry import cell_to_pose_xy, pose_to_cell
 from objnav_jax.maps.images import legend, semantic_map_image, value_map_image
@@ -50,6 +50,7 @@ __all__ = [
     "frontier_cells",
     "frontiers",
     "fuse",
+    "fuse_reporting",
     "geodesic_distance",
     "init_map",
     "legend",

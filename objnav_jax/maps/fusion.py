@@ -36,7 +36,7 @@ from objnav_jax.maps.geometry import column_free_depth, pixel_rays, pose_to_cell
 from objnav_jax.maps.spec import MapSpec
 from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState
 
-__all__ = ["Splat", "batched_fuse", "fuse", "fuse_window", "merge_window", "window_update"]
+__all__ = ["Splat", "batched_fuse", "fuse", "fuse_reporting", "fuse_window", "merge_window", "window_update"]
 
 Splat = Literal["set", "add", "max"]
 
@@ -186,6 +186,21 @@ def fuse(spec: MapSpec, state: MapState, depth: jnp.ndarray, semantic: jnp.ndarr
     depth = jnp.asarray(depth, jnp.float32)
     semantic = jnp.asarray(semantic, jnp.int32)
     return _fuse_for(spec)(state, depth, semantic, jnp.asarray(pose, jnp.float32))
+
+
+def fuse_reporting(
+    spec: MapSpec, state: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray
+) -> tuple[MapState, jnp.ndarray, jnp.ndarray]:
+    """:func:`fuse` of one environment (no batching rule) that also returns what the
+    observation added: (state, origin i32 [2], new u8 [C, h, w]), the window at ``origin``
+    before it was merged (``spec.window_shape``).
+
+    Per-step facts (a category seen, the explored extent) can be read from ``new``: reading the
+    fused window back out of the grid makes XLA:CPU copy the whole donated grid (~1.5 ms for
+    20 x 600 x 600). Reading a few cells of the returned grid is fine."""
+    origin, new = window_update(spec, jnp.asarray(depth, jnp.float32), jnp.asarray(semantic, jnp.int32),
+                                jnp.asarray(pose, jnp.float32), spec.window_shape, "set")
+    return state._replace(grid=merge_window(state.grid, (), origin, new)), origin, new
 
 
 @partial(jax.jit, static_argnums=0, donate_argnums=1)

@@ -21,7 +21,7 @@ from reference_fusion import fuse_numpy, synthetic_observation
 
 from objnav_jax.config import load_config
 from objnav_jax.errors import UserError
-from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window
+from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_reporting, fuse_window
 from objnav_jax.maps.geometry import cell_to_pose_xy, pose_to_cell
 from objnav_jax.maps.spec import MapSpec
 from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, init_map
@@ -74,6 +74,25 @@ def test_window_equals_full_map_update():
         state_w = FUSE(SPEC, state_w, depth, semantic, pose)
         state_f = full(state_f, depth, semantic, pose)
     np.testing.assert_array_equal(state_w.grid, state_f.grid)
+
+
+def test_fuse_reporting_returns_the_added_window():
+    state_a = state_b = init_map(SPEC)
+    report = jax.jit(fuse_reporting, static_argnums=0)
+    h, w = SPEC.window_shape
+    for depth, semantic, pose in _batch(SPEC, 4, 5):
+        before = np.asarray(state_b.grid)
+        state_a = FUSE(SPEC, state_a, depth, semantic, pose)
+        state_b, origin, added = report(SPEC, state_b, depth, semantic, pose)
+        np.testing.assert_array_equal(state_a.grid, state_b.grid)
+        r, c = (int(v) for v in origin)
+        after = np.asarray(state_b.grid)
+        gained = np.zeros_like(after, bool)
+        gained[:, r : r + h, c : c + w] = np.asarray(added) > 0
+        # every cell that turned on was added, and the window holds nothing outside it
+        assert not np.any((after > before) & ~gained)
+        assert np.all(after[gained] > 0)
+        assert np.asarray(added)[EXPLORED].any()
 
 
 def _wall(spec, distance, label=0):
