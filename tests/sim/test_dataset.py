@@ -15,7 +15,7 @@ from objnav_jax.sim import load_episodes
 from objnav_jax.sim.episodes import read_episodes
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.dataset import ensure_dataset, generate_dataset
-from objnav_jax.sim.procedural.scene import CELL_M, world_to_cell
+from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, PASSAGE_RADIUS_M, Scene, SceneObject, world_to_cell
 from objnav_jax.sim.procedural.scene_io import load_scene
 
 
@@ -79,6 +79,7 @@ def test_episodes_follow_habitat_conventions(dataset):
         # start: traversible floor, random yaw quaternion, geodesic in [1, 30] m
         sr, sc = (int(v) for v in world_to_cell(ep.start_position[0], ep.start_position[2]))
         assert ep.start_position[1] == 0.0 and trav[sr, sc]
+        assert gt.traversible(scene, PASSAGE_RADIUS_M)[sr, sc]  # not wedged between furniture
         qx, qy, qz, qw = ep.start_rotation
         assert qx == 0 and qz == 0 and abs(qy**2 + qw**2 - 1) < 1e-5
         assert 1.0 <= ep.geodesic_distance <= 30.0
@@ -99,3 +100,19 @@ def test_ensure_dataset_generates_once(tmp_path, monkeypatch):
     assert ensure_dataset(cfg) == path and path.stat().st_mtime_ns == mtime
     episodes = load_episodes(cfg)
     assert len(episodes) == 6 and {e.scene_id for e in episodes} == {"seed4/scene_0000.npz", "seed4/scene_0001.npz"}
+
+
+def test_view_points_see_the_object():
+    """A wall hides the object; low furniture below the line of sight does not, a tall one does."""
+    height = np.zeros((40, 60), np.float32)
+    obj = SceneObject(1, "toilet", 0, 18, 22, 10, 14, 0.75)
+    height[18:22, 10:14] = obj.height_m
+    height[:, 16:18] = CEILING_M  # a wall right of the object
+    height[19:21, 4:6] = 0.3  # clutter left of it
+    height[10:12, 11:13] = 1.9  # a bookshelf above it
+    scene = Scene(height, np.zeros_like(height, np.int32), np.zeros_like(height, np.int32),
+                  np.zeros_like(height, np.int32), (), (obj,))
+    cells = np.array([[20, 2], [20, 24], [5, 12], [16, 12], [26, 12]])
+    seen = gt.sees_object(scene, obj, cells, eye_height_m=0.88)
+    # over the clutter: seen; behind the wall: not; behind the bookshelf: not; open sides: seen
+    assert seen.tolist() == [True, False, False, True, True]

@@ -7,10 +7,13 @@ pointnav_generator.py ``is_compatible_episode``, used for the ObjectNav datasets
   are all instances of it in the scene;
 * view points: traversible cells (agent disc of ``sim.agent_radius_m`` fits) within
   ``VIEW_POINT_DIST_M`` of the object's footprint, on a ``VIEW_POINT_STRIDE``-cell lattice
-  (10 cm: every point of that region is within 0.071 m of a view point), at most
-  ``MAX_VIEW_POINTS`` per object; success is being within 0.1 m of one (habitat-lab);
-* start: a uniformly random traversible cell centre (y = 0) from which the nearest view point
-  is reachable, geodesic distance in [``MIN_GEODESIC_M``, ``MAX_GEODESIC_M``]; an episode whose
+  (10 cm: every point of that region is within 0.071 m of a view point), from which the object
+  is seen at ``sim.camera_height_m`` (no wall or taller furniture in between, as habitat's
+  generator keeps view points that see the object), at most ``MAX_VIEW_POINTS`` per object;
+  success is being within 0.1 m of one (habitat-lab);
+* start: a uniformly random cell centre (y = 0) with ``scene.PASSAGE_RADIUS_M`` of free floor
+  around it in the component that reaches every room (not wedged between furniture), from
+  which the nearest view point is reachable, geodesic distance in [``MIN_GEODESIC_M``, ``MAX_GEODESIC_M``]; an episode whose
   geodesic / euclidean ratio (euclidean to the nearest view point) is below
   ``RATIO_THRESHOLD`` is kept only with probability ``20 * (ratio - 0.98) ** 2`` (habitat's
   ``_ratio_sample_rate``), so most episodes are not straight lines;
@@ -27,12 +30,13 @@ import math
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 
 from objnav_jax.categories import GOAL_CATEGORIES
 from objnav_jax.config import Config
 from objnav_jax.sim.episodes import write_episodes
 from objnav_jax.sim.procedural import ground_truth as gt
-from objnav_jax.sim.procedural.scene import Scene, cell_to_world, generate_scene, world_to_cell
+from objnav_jax.sim.procedural.scene import PASSAGE_RADIUS_M, Scene, cell_to_world, generate_scene, world_to_cell
 from objnav_jax.sim.procedural.scene_io import FORMAT_VERSION, save_scene
 from objnav_jax.sim.types import Episode, ObjectGoal
 
@@ -45,7 +49,7 @@ MIN_GEODESIC_M = 1.0
 MAX_GEODESIC_M = 30.0
 RATIO_THRESHOLD = 1.05
 _CANDIDATES = 4096  # start cells tried per episode
-GENERATOR_VERSION = 1  # bump when scenes or episodes change for the same seed
+GENERATOR_VERSION = 2  # bump when scenes or episodes change for the same seed
 
 
 def scene_id(seed: int, k: int) -> str:
@@ -56,12 +60,14 @@ def scene_seed(seed: int, k: int) -> int:
     return int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
 
 
-def _goals(scene: Scene, trav: np.ndarray, category: str, rng: np.random.Generator) -> tuple[ObjectGoal, ...]:
+def _goals(scene: Scene, trav: np.ndarray, category: str, rng: np.random.Generator,
+           eye_height_m: float) -> tuple[ObjectGoal, ...]:
     goals = []
     for obj in scene.objects:
         if obj.category != category:
             continue
-        cells = gt.view_point_cells(scene, trav, obj, VIEW_POINT_DIST_M, VIEW_POINT_STRIDE, MAX_VIEW_POINTS, rng)
+        cells = gt.view_point_cells(scene, trav, obj, VIEW_POINT_DIST_M, VIEW_POINT_STRIDE, MAX_VIEW_POINTS, rng,
+                                    eye_height_m)
         if not len(cells):
             continue
         x, z = cell_to_world(cells[:, 0] + 0.5, cells[:, 1] + 0.5)
@@ -84,19 +90,30 @@ def _view_point_cells(goals: tuple[ObjectGoal, ...]) -> np.ndarray:
     return np.stack([row, col], axis=1).astype(np.int64)
 
 
+def _start_cells(scene: Scene) -> np.ndarray:
+    """int [F, 2] (row, col) of the cells with PASSAGE_RADIUS_M of free floor around them, in
+    their largest component (the one that reaches every room, scene._keep_connected)."""
+    roomy = gt.traversible(scene, PASSAGE_RADIUS_M)
+    labels, count = ndimage.label(roomy)
+    if count == 0:
+        return np.zeros((0, 2), np.int64)
+    main = np.bincount(labels.ravel())[1:].argmax() + 1
+    return np.argwhere(labels == main)
+
+
 def sample_episodes(scene: Scene, sid: str, count: int, radius_m: float, rng: np.random.Generator,
-                    id_offset: int = 0) -> list[Episode]:
+                    id_offset: int = 0, eye_height_m: float = 0.88) -> list[Episode]:
     """``count`` episodes in ``scene`` (fewer only if no goal category admits a start)."""
     trav = gt.traversible(scene, radius_m)
     present = [c for c in GOAL_CATEGORIES if any(o.category == c for o in scene.objects)]
     cache: dict[str, tuple] = {}
-    free = np.argwhere(trav)
+    free = _start_cells(scene)
     episodes: list[Episode] = []
     failures = {c: 0 for c in present}
     while len(episodes) < count and present:
         category = present[int(rng.integers(len(present)))]
         if category not in cache:
-            goals = _goals(scene, trav, category, rng)
+            goals = _goals(scene, trav, category, rng, eye_height_m)
             field = gt.geodesic_field(trav, _view_point_cells(goals)) if goals else None
             cache[category] = (goals, field)
         goals, field = cache[category]
@@ -153,7 +170,8 @@ def generate_dataset(cfg: Config, num_scenes: int, per_scene: int, seed: int, ou
         scene = generate_scene(scene_seed(seed, k))
         save_scene(path, scene)  # always: a file left by an older generator must not survive
         rng = np.random.default_rng(np.random.SeedSequence([seed, k, 1]))
-        episodes += sample_episodes(scene, sid, per_scene, cfg.sim.agent_radius_m, rng, id_offset=len(episodes))
+        episodes += sample_episodes(scene, sid, per_scene, cfg.sim.agent_radius_m, rng, id_offset=len(episodes),
+                                    eye_height_m=cfg.sim.camera_height_m)
     return write_episodes(Path(out), episodes)
 
 
@@ -161,7 +179,8 @@ def ensure_dataset(cfg: Config) -> Path:
     """The episode file of ``cfg.dataset`` (num_scenes x episodes_per_scene, seed), generated
     once into ``data/datasets/procedural/<key>/episodes.json.gz``; scenes in ``cfg.sim.scenes_dir``."""
     d = cfg.dataset
-    params = f"{d.seed}-{d.num_scenes}-{d.episodes_per_scene}-{cfg.sim.agent_radius_m}-{GENERATOR_VERSION}-{FORMAT_VERSION}"
+    params = (f"{d.seed}-{d.num_scenes}-{d.episodes_per_scene}-{cfg.sim.agent_radius_m}-{cfg.sim.camera_height_m}-"
+              f"{GENERATOR_VERSION}-{FORMAT_VERSION}")
     key = f"seed{d.seed}_k{d.num_scenes}_m{d.episodes_per_scene}_" + hashlib.sha1(params.encode()).hexdigest()[:8]
     out = Path("data/datasets/procedural") / key / "episodes.json.gz"
     scenes_ok = all((Path(cfg.sim.scenes_dir) / scene_id(d.seed, k)).is_file() for k in range(d.num_scenes))

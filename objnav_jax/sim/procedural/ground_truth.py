@@ -20,6 +20,7 @@ __all__ = [
     "lookup_distance",
     "obstacles",
     "object_distance",
+    "sees_object",
     "traversible",
     "view_point_cells",
 ]
@@ -54,10 +55,40 @@ def traversible(scene: Scene, radius_m: float) -> np.ndarray:
     return ~ndimage.binary_dilation(obstacles(scene), structure=structure)
 
 
+def sees_object(scene: Scene, obj: SceneObject, cells: np.ndarray, eye_height_m: float,
+                 max_targets: int = 24) -> np.ndarray:
+    """bool [P]: from the centre of each cell (int [P, 2] (row, col)) at ``eye_height_m``, a
+    straight line reaches the middle height of some footprint cell of ``obj`` without passing
+    a column of the scene that rises above the line (other furniture, walls). The 2.5D
+    counterpart of habitat's view points, from which the object is visible."""
+    if not len(cells):
+        return np.zeros(0, bool)
+    rows, cols = np.mgrid[obj.r0 : obj.r1, obj.c0 : obj.c1]
+    edge = (rows == obj.r0) | (rows == obj.r1 - 1) | (cols == obj.c0) | (cols == obj.c1 - 1)
+    targets = np.stack([rows[edge], cols[edge]], 1)
+    targets = targets[np.linspace(0, len(targets) - 1, min(max_targets, len(targets))).astype(int)]
+    dst = targets[None, :, :].astype(np.float64) + 0.5  # [1, Q, 2] cell centres
+    n, m = scene.height.shape
+    out = np.zeros(len(cells), bool)
+    for lo in range(0, len(cells), 128):  # [S, 128, Q] samples per chunk bound the memory
+        src = cells[lo : lo + 128, None, :].astype(np.float64) + 0.5  # [P, 1, 2]
+        length = np.hypot(*(dst - src).transpose(2, 0, 1)).max()
+        t = np.linspace(0.0, 1.0, max(2, int(np.ceil(2 * length)) + 1))[:, None, None]  # half-cell steps
+        r = np.clip(np.floor(src[..., 0] + t * (dst[..., 0] - src[..., 0])).astype(np.int64), 0, n - 1)
+        c = np.clip(np.floor(src[..., 1] + t * (dst[..., 1] - src[..., 1])).astype(np.int64), 0, m - 1)
+        ray = eye_height_m + t * (0.5 * obj.height_m - eye_height_m)
+        own = (r >= obj.r0) & (r < obj.r1) & (c >= obj.c0) & (c < obj.c1)
+        blocked = (scene.height[r, c] > ray) & ~own  # [S, P, Q]
+        out[lo : lo + 128] = ~np.all(blocked.any(axis=0), axis=1)
+    return out
+
+
 def view_point_cells(scene: Scene, trav: np.ndarray, obj: SceneObject, max_dist_m: float,
-                     stride: int, max_points: int, rng: np.random.Generator) -> np.ndarray:
+                     stride: int, max_points: int, rng: np.random.Generator,
+                     eye_height_m: float | None = None) -> np.ndarray:
     """int32 [P, 2] (row, col) traversible cells within ``max_dist_m`` of the object's footprint,
-    on a lattice of ``stride`` cells, at most ``max_points`` (a random subset if more)."""
+    on a lattice of ``stride`` cells, from which the object is seen (:func:`sees_object`, when
+    ``eye_height_m`` is given), at most ``max_points`` (a random subset if more)."""
     pad = int(np.ceil(max_dist_m / CELL_M)) + 1
     n, m = trav.shape
     r0, r1 = max(obj.r0 - pad, 0), min(obj.r1 + pad, n)
@@ -69,6 +100,8 @@ def view_point_cells(scene: Scene, trav: np.ndarray, obj: SceneObject, max_dist_
     lattice = (rows % stride == 0) & (cols % stride == 0)
     ok = near & lattice & trav[r0:r1, c0:c1]
     cells = np.stack([rows[ok], cols[ok]], axis=1).astype(np.int32)
+    if eye_height_m is not None:
+        cells = cells[sees_object(scene, obj, cells, eye_height_m)]
     if len(cells) > max_points:
         cells = cells[np.sort(rng.choice(len(cells), max_points, replace=False))]
     return cells

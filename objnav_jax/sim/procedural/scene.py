@@ -34,6 +34,7 @@ __all__ = [
     "CELL_M",
     "CEILING_M",
     "GRID_CELLS",
+    "PASSAGE_RADIUS_M",
     "ROOM_TYPES",
     "X_MIN",
     "Z_MIN",
@@ -53,7 +54,11 @@ CEILING_M = 2.6  # ceiling and wall height, metres
 OUTER_WALL_CELLS = 4  # 0.2 m
 INNER_WALL_CELLS = 2  # 0.1 m
 DOOR_CELLS = 18  # 0.9 m
-AGENT_RADIUS_M = 0.18  # furniture is removed until an agent of this radius reaches every room
+AGENT_RADIUS_M = 0.18  # the agent's radius (sim.agent_radius_m's default)
+# Furniture is removed until a disc of this radius reaches every room and doorway approach:
+# passages at least 0.6 m wide, as in real homes (an agent of 0.18 m squeezing through 0.4 m
+# gaps between furniture measures the planner's margins, not object search).
+PASSAGE_RADIUS_M = 0.3
 ROOM_TYPES = ("living_room", "kitchen", "bedroom", "bathroom", "dining_room", "office", "hallway")
 
 # name: (footprint length range along the wall (m), depth range (m), height (m))
@@ -481,11 +486,12 @@ def generate_scene(seed: int) -> Scene:
 
 def _keep_connected(height, category, instance, rooms, keep_free, objects) -> tuple[SceneObject, ...]:
     """Remove furniture (latest first, in a room that is cut off) until one component of
-    cells where the agent fits (radius AGENT_RADIUS_M) reaches every room and every doorway
+    cells where a disc of PASSAGE_RADIUS_M fits reaches every room and every doorway
     approach; then renumber instance ids 1..n in place. Returns the kept objects."""
     objects = list(objects)
-    yy, xx = np.mgrid[-4:5, -4:5]
-    disc = (np.maximum(np.abs(yy) - 0.5, 0) ** 2 + np.maximum(np.abs(xx) - 0.5, 0) ** 2) * CELL_M**2 < AGENT_RADIUS_M**2
+    k = int(np.ceil(PASSAGE_RADIUS_M / CELL_M)) + 1
+    yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
+    disc = (np.maximum(np.abs(yy) - 0.5, 0) ** 2 + np.maximum(np.abs(xx) - 0.5, 0) ** 2) * CELL_M**2 < PASSAGE_RADIUS_M**2
     while True:
         trav = ~ndimage.binary_dilation(height > 0.05, structure=disc)
         labels, _ = ndimage.label(trav)
