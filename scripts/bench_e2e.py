@@ -35,9 +35,10 @@ CONFIGS = {
 }
 
 
-def bench(selector: str, num_envs: int, steps: int, warmup: int, warmup_steps: int, seed: int, models=None) -> dict:
+def bench(selector: str, num_envs: int, steps: int, warmup: int, warmup_steps: int, seed: int, models=None,
+          overrides: tuple[str, ...] = ()) -> dict:
     common = [f"sim.num_envs={num_envs}", f"dataset.seed={seed}", "dataset.num_scenes=8",
-              "dataset.episodes_per_scene=12", "eval.progress=false"]
+              "dataset.episodes_per_scene=12", "eval.progress=false", *overrides]
     cfg = load_config(CONFIGS[selector], common)
     episodes = load_episodes(cfg)
     if models is None and selector in ("value", "lm"):
@@ -67,6 +68,7 @@ def bench(selector: str, num_envs: int, steps: int, warmup: int, warmup_steps: i
         "env_steps_per_s": round(timed.env_steps / wall, 1),
         "env_steps_per_cpu_s": round(timed.env_steps / cpu, 1),
         "load_average_1m": os.getloadavg()[0],
+        "overrides": list(overrides),
     }, models
 
 
@@ -79,10 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup-steps", type=int, default=60, help="sim.max_steps of the warm-up episodes")
     p.add_argument("--seed", type=int, default=2)
     p.add_argument("--selectors", nargs="+", default=["nearest", "value", "lm"])
+    p.add_argument("--set", dest="overrides", action="append", default=[], help="extra section.key=value")
     args = p.parse_args(argv)
     rows, models = [], None
     for sel in args.selectors:
-        row, m = bench(sel, args.num_envs, args.steps, args.warmup, args.warmup_steps, args.seed, models)
+        row, m = bench(sel, args.num_envs, args.steps, args.warmup, args.warmup_steps, args.seed, models,
+                       tuple(args.overrides))
         models = models or m
         rows.append(row)
         print(json.dumps(row), flush=True)

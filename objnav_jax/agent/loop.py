@@ -28,7 +28,8 @@ from __future__ import annotations
 import math
 import zlib
 from collections import Counter, deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import partial
 from typing import NamedTuple
@@ -268,6 +269,27 @@ class BatchAgent:
         self.counters: Counter = Counter()  # decisions by reason, over the agent's life
         self._tick = 0  # act() calls
         self._box = np.zeros((self.num_envs, 4), np.int64)
+        threads = min(a.host_threads, self.num_envs)
+        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="objnav-slots") if threads > 1 else None
+
+    def _each(self, fn: Callable[[int], object], slots: Sequence[int]) -> dict:
+        """{slot: fn(slot)} for independent per-slot jitted calls, spread over the host threads
+        (agent.host_threads): XLA:CPU runs each small call on one core, so two threads use both.
+        Each thread waits for its own results, so the computations overlap."""
+        slots = list(slots)
+        if self._pool is None or len(slots) < 2:
+            return {i: fn(i) for i in slots}
+        n = self._pool._max_workers
+
+        def run(chunk):
+            out = {i: fn(i) for i in chunk}
+            jax.block_until_ready([v for v in out.values() if not isinstance(v, float)])
+            return out
+
+        merged: dict = {}
+        for part in self._pool.map(run, [slots[k::n] for k in range(n)]):
+            merged.update(part)
+        return merged
 
     # ------------------------------------------------------------------ episodes
 
@@ -387,12 +409,17 @@ class BatchAgent:
         )
         return float(here) * self.coarse_res
 
-    def _frontiers(self, slot: int, pose: np.ndarray) -> FrontierInfo:
+    def _frontier_arrays(self, slot: int, pose: np.ndarray) -> tuple[np.ndarray, ...]:
+        """_frontier_info of one slot as host arrays (thread-safe: touches only its slot)."""
         size, origin = self._crop(slot, pose, None)
-        pts, valid, dist, value, near = (
+        return tuple(
             np.asarray(x)
             for x in _frontier_info(self.spec, self.nav, self.fparams, size, self.states[slot], origin, pose)
         )
+
+    def _frontiers(self, slot: int, arrays: tuple[np.ndarray, ...]) -> FrontierInfo:
+        """The slot's candidates: reachable, not "reached" at once, not given up on."""
+        pts, valid, dist, value, near = arrays
         s = self.slots[slot]
         r2 = (BLACKLIST_RADIUS_M / self.spec.resolution_m) ** 2
         valid = valid & (dist > self.cfg.agent.goal_reached_m)  # else "reached" at once
@@ -411,15 +438,16 @@ class BatchAgent:
         """Choose and plan new frontier goals; returns the slots left without any."""
         if not slots:
             return []
+        arrays = self._each(lambda i: self._frontier_arrays(i, pose[i]), slots)
         requests = []
         for i in slots:
-            info = self._frontiers(i, pose[i])
+            info = self._frontiers(i, arrays[i])
             images = None
             if self.selector.needs_images:
                 images = self.selector.prompt_images(self, i, info)
             requests.append(SelectRequest(i, self.slots[i].category, info, images))
         choices: list[Choice] = self.selector.choose(requests)
-        left = []
+        left, goals = [], {}
         for req, ch in zip(requests, choices):
             s = self.slots[req.slot]
             if ch.called:
@@ -438,10 +466,13 @@ class BatchAgent:
             goal = tuple(float(v) for v in req.info.points[ch.index])
             s.mode, s.goal, s.since_select = "explore", goal, 0
             s.goals.append(list(goal))
-            here = self._plan_slot(req.slot, pose[req.slot], GOAL_POINT, goal)
+            goals[req.slot] = goal
+        heres = self._each(lambda i: self._plan_slot(i, pose[i], GOAL_POINT, goals[i]), list(goals))
+        for i, here in heres.items():
+            s = self.slots[i]
             s.best, s.no_progress = here, 0
             if not math.isfinite(here):
-                s.blacklist.append(goal)
+                s.blacklist.append(goals[i])
         return left
 
     def _target_replan_reason(self, s: _Slot, collided: bool) -> str | None:
@@ -498,15 +529,16 @@ class BatchAgent:
         seen = np.zeros(self.num_envs, bool)
         goal_explored = np.zeros(self.num_envs, bool)
         here_now = np.full(self.num_envs, np.inf, np.float32)
-        flags = {}
         decay = np.float32(self.cfg.map.value_decay)
-        for i, st in enumerate(self.states):  # the batching choice: a loop of slot calls
-            if st is None:
-                continue
-            self.states[i], flags[i] = _perceive(
-                self.spec, self.nav, self.planner, self.value_mode, st, obs.depth[i], sem[i], pose[i],
+        def perceive(i):
+            self.states[i], out = _perceive(
+                self.spec, self.nav, self.planner, self.value_mode, self.states[i], obs.depth[i], sem[i], pose[i],
                 collided[i], scores[i], decay,
             )
+            return out
+
+        # the batching choice: a loop of slot calls (on the host threads)
+        flags = self._each(perceive, [i for i, st in enumerate(self.states) if st is not None])
         for i, (f_seen, f_explored, f_here) in flags.items():
             seen[i], goal_explored[i], here_now[i] = bool(f_seen), bool(f_explored), float(f_here) * self.coarse_res
             self._box[i] = np.asarray(self.states[i].explored_box)
@@ -535,11 +567,10 @@ class BatchAgent:
                 s.best = self._plan_slot(i, pose[i], GOAL_POINT, s.goal)
         self._select(reselect, pose)
 
-        acted = {
-            i: _act(self.spec, self.nav, st.field, st.field_origin, pose[i])
-            for i, st in enumerate(self.states)
-            if st is not None
-        }
+        acted = self._each(
+            lambda i: _act(self.spec, self.nav, self.states[i].field, self.states[i].field_origin, pose[i]),
+            [i for i, st in enumerate(self.states) if st is not None],
+        )
         actions = np.zeros(self.num_envs, np.int32)
         here = np.full(self.num_envs, np.inf, np.float32)
         for i, (a_i, h_i) in acted.items():
