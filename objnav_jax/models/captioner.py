@@ -1,7 +1,9 @@
 """The offline captioner: T_image written from the ground-truth labels visible in the frames.
 
-Categories are listed by their pixel share over all frames of a set (largest first, at most
-``max_objects``, each above ``min_share``). The room type is the one whose indicative objects
+The categories of the largest pixel shares over all frames of a set (at most ``max_objects``,
+each above ``min_share``) are listed in the fixed category order (objnav_jax.categories), so a
+set of objects always gives the same sentence: most captions repeat, and their embeddings are
+cache hits (listing by share made 3-4x more distinct sentences, each a MiniLM call). The room type is the one whose indicative objects
 (``ROOM_OBJECTS``) cover the most pixels, e.g. "A robot observes a bedroom-like scene with a
 bed, a nightstand and a wardrobe." The same frames always give the same sentence.
 """
@@ -42,7 +44,7 @@ def describe_labels(semantic: np.ndarray, min_share: float = 0.002, max_objects:
     ids = np.asarray(semantic).ravel()
     counts = np.bincount(np.clip(ids, 0, len(CATEGORIES)), minlength=len(CATEGORIES) + 1)[1:]
     share = counts / max(ids.size, 1)
-    order = [i for i in np.argsort(-share, kind="stable") if share[i] >= min_share][:max_objects]
+    order = sorted(i for i in np.argsort(-share, kind="stable")[:max_objects] if share[i] >= min_share)
     if not order:
         return "A robot observes a part of a home with no recognisable objects."
     room_share = {

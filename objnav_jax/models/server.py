@@ -91,6 +91,9 @@ class ModelServer:
       cache_dir: where VLM-generated target descriptions are cached.
       max_batch_size / max_wait_ms: VLM and caption batching; ``embed_batch_size`` for embeddings.
       timeout_s: how long a call waits for its replies.
+      embed_cache_size: embeddings kept by text (least recently used dropped): every client of
+        the server (agents, Ray workers through the model actor) shares them, and a call whose
+        texts are all cached returns without queueing.
     """
 
     def __init__(
@@ -105,6 +108,7 @@ class ModelServer:
         max_wait_ms: float = 20.0,
         embed_batch_size: int = 64,
         timeout_s: float = 120.0,
+        embed_cache_size: int = 20_000,
     ):
         self._embedder_factory = embedder
         self._captioner = captioner
@@ -115,6 +119,8 @@ class ModelServer:
         )
         self._max_wait_s = max_wait_ms / 1000.0
         self._timeout_s = timeout_s
+        self._embed_cache: collections.OrderedDict[str, np.ndarray] = collections.OrderedDict()
+        self._embed_cache_size = int(embed_cache_size)
         self._caps = {k: max_batch_size for k in KINDS} | {"embed": embed_batch_size}
         self._batch_fns: dict[str, BatchFn] = {
             "embed": lambda texts: list(self._embedder.embed(texts)),
@@ -132,9 +138,22 @@ class ModelServer:
     # ------------------------------------------------------------------ ModelClient
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
-        out = self._call("embed", list(texts), on_timeout=None)
-        if any(row is None for row in out):
-            raise ModelTimeoutError(f"embedding got no answer within {self._timeout_s} s")
+        texts = list(texts)
+        with self._cond:
+            known = {t: self._embed_cache[t] for t in texts if t in self._embed_cache}
+            for t in known:
+                self._embed_cache.move_to_end(t)
+        missing = list(dict.fromkeys(t for t in texts if t not in known))
+        if missing:
+            rows = self._call("embed", missing, on_timeout=None)
+            if any(row is None for row in rows):
+                raise ModelTimeoutError(f"embedding got no answer within {self._timeout_s} s")
+            with self._cond:
+                for t, row in zip(missing, rows):
+                    known[t] = self._embed_cache[t] = np.asarray(row, np.float32)
+                while len(self._embed_cache) > self._embed_cache_size:
+                    self._embed_cache.popitem(last=False)
+        out = [known[t] for t in texts]
         return np.stack(out).astype(np.float32) if out else np.zeros((0, self._embedder.dim), np.float32)
 
     def caption(self, frame_sets: Sequence[FrameSet], prompt: str) -> list[str]:

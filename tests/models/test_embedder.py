@@ -46,23 +46,26 @@ def test_caption_scores_favour_the_matching_target(embedder):
     assert scores[0] > scores[1] and scores[0] > scores[2]
 
 
-def test_caption_lists_categories_by_pixel_share_with_room():
+def test_caption_lists_the_largest_categories_in_category_order_with_room():
     sem = np.zeros((5, 10, 10), np.int32)
     sem[:, :5] = CATEGORY_TO_ID["wardrobe"]
     sem[:, 5:7, :3] = CATEGORY_TO_ID["bed"]
     sem[0, 9, 9] = CATEGORY_TO_ID["chair"]  # 1 pixel of 500: exactly the default min share
-    assert describe_labels(sem) == "A robot observes a bedroom-like scene with a wardrobe, a bed and a chair."
+    assert describe_labels(sem) == "A robot observes a bedroom-like scene with a chair, a bed and a wardrobe."
     assert (
         describe_labels(sem, min_share=0.01)
-        == "A robot observes a bedroom-like scene with a wardrobe and a bed."
+        == "A robot observes a bedroom-like scene with a bed and a wardrobe."
     )
     sem2 = np.zeros((1, 10, 10), np.int32)
     sem2[0, :3] = CATEGORY_TO_ID["tv_monitor"]
     sem2[0, 3:4] = CATEGORY_TO_ID["toilet"]
     assert (
-        describe_labels(sem2) == "A robot observes a living-room-like scene with a tv monitor and a toilet."
+        describe_labels(sem2) == "A robot observes a living-room-like scene with a toilet and a tv monitor."
     )
     assert describe_labels(np.zeros((2, 4, 4), np.int32)).endswith("no recognisable objects.")
+    sem3 = np.zeros((1, 10, 10), np.int32)  # max_objects keeps the largest shares
+    sem3[0, :4], sem3[0, 4:7], sem3[0, 7:9], sem3[0, 9] = (CATEGORY_TO_ID[c] for c in ("sofa", "chair", "bed", "plant"))
+    assert describe_labels(sem3, max_objects=2) == "A robot observes a living-room-like scene with a chair and a sofa."
 
 
 def test_captioner_needs_semantic_frames():

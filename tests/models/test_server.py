@@ -73,6 +73,19 @@ def test_offline_calls_give_the_component_results(embedder):
         models.caption(sets, PROMPTS.caption)
 
 
+def test_embeddings_are_cached_by_text_across_calls(embedder):
+    with _server(embedder, max_wait_ms=1, embed_cache_size=2) as models:
+        first = models.embed(["a bed", "a sofa", "a bed"])
+        assert models.stats()["embed"]["requests"] == 2  # one request per distinct text
+        again = models.embed(["a sofa", "a bed"])  # all cached: no request, the same rows
+        assert models.stats()["embed"]["requests"] == 2
+        np.testing.assert_array_equal(again, first[[1, 0]])
+        models.embed(["a chair"])  # evicts the least recently used ("a sofa")
+        models.embed(["a bed", "a sofa"])
+        assert models.stats()["embed"]["requests"] == 4
+        np.testing.assert_allclose(models.embed(["a toilet"]), embedder.embed(["a toilet"]), atol=1e-6)
+
+
 def test_batches_respect_max_size_and_max_wait():
     sets = [_frame_set("chair", i) for i in range(10)]
     with _server(max_batch_size=4, max_wait_ms=150) as models:
