@@ -269,6 +269,8 @@ class BatchAgent:
         self.counters: Counter = Counter()  # decisions by reason, over the agent's life
         self._tick = 0  # act() calls
         self._box = np.zeros((self.num_envs, 4), np.int64)
+        self._model_thread = ThreadPoolExecutor(1, thread_name_prefix="objnav-scores")
+        self._score_job = None  # (future of the due slots' scores, [(slot index, _Slot)])
         threads = min(a.host_threads, self.num_envs)
         self._pool = ThreadPoolExecutor(threads, thread_name_prefix="objnav-slots") if threads > 1 else None
 
@@ -362,7 +364,14 @@ class BatchAgent:
 
     def _update_scores(self, obs: Observation, sem) -> np.ndarray:
         """f32 [B] value scores: every caption_frames agent steps all slots are captioned
-        together (one caption and one embed call); a new episode scores 0 until then."""
+        together (one caption and one embed call) on the agent's model thread, while the step
+        goes on; the scores apply from the next step (a new episode scores 0 until then)."""
+        if self._score_job is not None:  # the captions of the last due step
+            job, owners = self._score_job
+            self._score_job = None
+            for (i, slot), v in zip(owners, job.result()):
+                if self.slots[i] is slot:  # not an episode that ended meanwhile
+                    slot.score = float(v)
         due = []
         for i, s in enumerate(self.slots):
             if s is None:
@@ -379,10 +388,12 @@ class BatchAgent:
                 )
                 for i in due
             ]
-            captions = self.models.caption(sets, self.prompts.caption)
-            sims = self.scorer.similarity(captions, [self.slots[i].category for i in due])
-            for i, v in zip(due, sims):
-                self.slots[i].score = float(v)
+            cats = [self.slots[i].category for i in due]
+
+            def score():
+                return self.scorer.similarity(self.models.caption(sets, self.prompts.caption), cats)
+
+            self._score_job = (self._model_thread.submit(score), [(i, self.slots[i]) for i in due])
         return np.array([s.score if s else 0.0 for s in self.slots], np.float32)
 
     def _cell(self, pose: np.ndarray) -> np.ndarray:

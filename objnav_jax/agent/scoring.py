@@ -7,6 +7,7 @@ the texts of all environments at once (one batched ``embed`` for the misses).
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 
 import numpy as np
@@ -25,22 +26,31 @@ class TextScorer:
         self.max_cache = max_cache
         self._emb: dict[str, np.ndarray] = {}
         self._target_text: dict[str, str] = {}
+        self._lock = threading.Lock()  # the agent scores from its model thread and its main thread
 
     def target_description(self, category: str) -> str:
         """T_target of a category (asked once, then cached)."""
-        if category not in self._target_text:
-            self._target_text[category] = self.models.describe_target([category], self.describe_prompt)[0]
-        return self._target_text[category]
+        with self._lock:
+            known = self._target_text.get(category)
+        if known is None:
+            known = self.models.describe_target([category], self.describe_prompt)[0]
+            with self._lock:
+                self._target_text[category] = known
+        return known
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
-        """f32 [n, D] unit rows; one ModelClient call for the texts not cached yet."""
-        missing = list(dict.fromkeys(t for t in texts if t not in self._emb))
+        """f32 [n, D] unit rows; one ModelClient call for the texts not cached yet (thread-safe)."""
+        with self._lock:
+            rows = {t: self._emb[t] for t in texts if t in self._emb}
+        missing = list(dict.fromkeys(t for t in texts if t not in rows))
         if missing:
-            if len(self._emb) + len(missing) > self.max_cache:
-                self._emb.clear()
-            for t, e in zip(missing, self.models.embed(missing)):
-                self._emb[t] = np.asarray(e, np.float32)
-        return np.stack([self._emb[t] for t in texts]) if texts else np.zeros((0, 1), np.float32)
+            new = {t: np.asarray(e, np.float32) for t, e in zip(missing, self.models.embed(missing))}
+            rows.update(new)
+            with self._lock:
+                if len(self._emb) + len(new) > self.max_cache:
+                    self._emb.clear()
+                self._emb.update(new)
+        return np.stack([rows[t] for t in texts]) if texts else np.zeros((0, 1), np.float32)
 
     def similarity(self, texts: Sequence[str], categories: Sequence[str]) -> np.ndarray:
         """f32 [n]: cosine similarity of texts[i] and the target description of categories[i]."""
