@@ -118,6 +118,8 @@ class AgentConfig:
     caption_frames: int = _rng(1, 32, default=5)  # frames per caption (paper: five)
     planner_dilation_m: float = _rng(0.0, 2.0, default=0.18)  # obstacle dilation for FMM
     seed: int = _rng(0, 2**31 - 1, default=0)  # random selector / noisy detection
+    # value selector: score = value / max value - w * distance / max distance (0: VLFM's pure value)
+    value_distance_weight: float = _rng(0.0, 100.0, default=0.0)
     host_threads: int = _rng(1, 64, default=2)  # threads dispatching the per-slot map ops (speed only)
 
 

@@ -90,11 +90,16 @@ def nearest_index(info: FrontierInfo) -> int | None:
     return int(np.argmin(np.where(info.valid, info.dist_m, np.inf)))
 
 
-def value_index(info: FrontierInfo) -> int | None:
-    """The valid frontier of largest value; ties (within 1e-6) go to the nearest."""
+def value_index(info: FrontierInfo, distance_weight: float = 0.0) -> int | None:
+    """The valid frontier of largest ``value / max value - distance_weight * dist / max dist``
+    (weight 0: the largest value, VLFM's choice); ties (within 1e-6) go to the nearest."""
     if not info.valid.any():
         return None
     value = np.where(info.valid, info.value, -np.inf)
+    if distance_weight > 0.0:
+        top = max(float(value.max()), 1e-6)
+        far = max(float(np.max(np.where(info.valid, info.dist_m, 0.0))), 1e-6)
+        value = np.where(info.valid, info.value / top - distance_weight * info.dist_m / far, -np.inf)
     best = value >= value.max() - 1e-6
     return int(np.argmin(np.where(best & info.valid, info.dist_m, np.inf)))
 
@@ -166,7 +171,8 @@ def make_selector(cfg, models, scorer: TextScorer | None) -> Selector | None:
     if kind == "nearest":
         return _FnSelector(nearest_index)
     if kind == "value":
-        return _FnSelector(value_index)
+        weight = cfg.agent.value_distance_weight
+        return _FnSelector(lambda info: value_index(info, weight))
     if kind == "lm":
         return LmSelector(scorer)
     if kind == "vlm":

@@ -39,6 +39,10 @@ def test_nearest_and_value_choices():
     assert value_index(tie) == 1  # equal values: the nearest
     none = _info([1.0, 2.0], [0.0, 0.0], valid=[False, False])
     assert nearest_index(none) is None and value_index(none) is None
+    # with a distance weight: value / 1.0 - w * dist / 8.0 -> [1.0 - w, 0.8 - w / 8]
+    far_best = _info([8.0, 1.0, 0.5], [1.0, 0.8, 5.0], valid=[True, True, False])
+    assert value_index(far_best) == 0 and value_index(far_best, 0.1) == 0
+    assert value_index(far_best, 0.5) == 1  # 0.5 < 0.7375
 
 
 def _near(*names):
