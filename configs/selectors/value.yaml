@@ -26,6 +26,7 @@ map:
   value_decay: 0.1      # d in V_{t+1} = cos_sim + (1 - d) V_t
 agent:
   selector: value
+  value_distance_weight: 0.5  # value / max - 0.5 distance / max: chosen on seed 0 (SPL 0.485 vs 0.461 at 0)
   max_frontiers: 32
   min_frontier_size: 5      # cells
   reselect_every_steps: 40
