@@ -107,7 +107,7 @@ def _scenes(run_dir: Path) -> list[str]:
 
 def markdown(result: dict) -> str:
     lines = [
-        f"Built-in procedural benchmark, dataset seed {result['seed']} (held out), habitat success rule "
+        f"Built-in procedural benchmark, dataset seed {result['seed']} {'(held out; the configs were tuned on seed 0)' if result['seed'] != 0 else '(the development seed)'}, habitat success rule "
         "(STOP within 0.1 m of a view point).",
         "",
         "| selector | detection | episodes | scenes | SR (%) | SPL (%) | SoftSPL (%) | failures |",
