@@ -8,25 +8,38 @@ centroid by image moments, ``(m01 / m00, m10 / m00)`` as (row, col) floats; comp
 sorted by size, largest first, ties by their first cell in raster order. That equals OpenCV's
 ``cv2.erode`` + ``cv2.connectedComponentsWithStats(connectivity=8)`` + ``cv2.moments``.
 
-Written for one map; ``jax.vmap`` it at the call site. The frontier cells (hundreds on a
-600 x 600 map) are compacted into a fixed-capacity list, neighbours found by binary search in
-that sorted list, components labelled by min-label propagation with pointer jumping, sizes and
-centroids by segment sums.
+Written for one map; ``jax.vmap`` it at the call site. The map is handled as a bit stream (cell
+``i = row * M + col`` at bit ``i % 32`` of word ``i // 32``): erosion by shifted words, the
+frontier cells (hundreds to a few thousand on a 600 x 600 map) compacted into a list in raster
+order whose capacity is the smallest tier that holds them (``lax.switch``), a cell's
+neighbours found by their rank in the stream (running popcount), components labelled by
+FastSV (min-label hooking with pointer jumping) over at most 4 links per cell, sizes and
+centroids by segment sums. Under ``jax.vmap`` a custom batching rule erodes the batch at once
+and then runs the rest map by map (``lax.map``), so each map takes its own tier and its own
+number of labelling rounds; the result equals a loop over the maps.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax import lax
 
 from objnav_jax.errors import UserError
 
 __all__ = ["DEFAULT_MAX_CELLS", "Frontiers", "frontier_cells", "frontiers"]
 
-# Frontier cells kept per map (raster order); a 600 x 600 map explored by an agent has ~100-2000.
+# Frontier cells kept per map (raster order); a 600 x 600 map explored by an agent has ~100-3000.
 DEFAULT_MAX_CELLS = 4096
+# Smaller list capacities, as fractions of max_cells (the smallest that holds the cells is
+# used), none below _MIN_TIER cells. Each tier adds ~0.7 s of compile time; finer tiers
+# measured only a few % faster on the benchmark maps (1000-3300 cells).
+_TIERS = (1 / 2, 3 / 4)
+_MIN_TIER = 1024
 
 
 class Frontiers(NamedTuple):
@@ -57,25 +70,84 @@ def frontier_cells(free: jnp.ndarray, explored: jnp.ndarray) -> jnp.ndarray:
     return free & explored & ~eroded
 
 
-def _compact(cells: jnp.ndarray, cap: int) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """(lin i32 [cap], count i32 []): linear indices of the first ``cap`` True cells of a flat
-    bool array in ascending order (``cells.size`` on padding), and the number of True cells.
+# ----------------------------------------------------------------------------- bit streams
 
-    The p-th cell is found by binary search over the running count of 32-cell words (the
-    words are packed bits, counted by popcount), then its bit by prefix popcounts."""
-    size = cells.shape[0]
-    words_n = -(-size // 32)
-    bits = jnp.pad(cells, (0, words_n * 32 - size)).reshape(words_n, 32).astype(jnp.uint32)
-    words = jnp.sum(bits << jnp.arange(32, dtype=jnp.uint32), axis=1, dtype=jnp.uint32)
-    running = jnp.cumsum(jax.lax.population_count(words).astype(jnp.int32))
-    count = running[-1]
-    ids = jnp.arange(cap, dtype=jnp.int32)
-    word = jnp.clip(jnp.searchsorted(running, ids + 1, side="left").astype(jnp.int32), 0, words_n - 1)
-    rank = ids - jnp.where(word > 0, running[word - 1], 0)  # 0-based rank inside the word
-    prefix_masks = (jnp.uint32(2) << jnp.arange(32, dtype=jnp.uint32)) - jnp.uint32(1)  # bits 0..b
-    prefix = jax.lax.population_count(words[word][:, None] & prefix_masks[None, :]).astype(jnp.int32)
-    bit = jnp.sum(prefix <= rank[:, None], axis=1, dtype=jnp.int32)
-    return jnp.where(ids < count, word * 32 + bit, size), count
+_ONES = np.uint32(0xFFFFFFFF)
+
+
+def _pack(x: jnp.ndarray) -> jnp.ndarray:
+    """u32 [W = ceil(S / 32)]: bool [S] as a bit stream (cell i at bit i % 32 of word i // 32;
+    0 after the last cell)."""
+    size = x.shape[0]
+    words = -(-size // 32)
+    x = jnp.pad(x, (0, words * 32 - size)).astype(jnp.uint8)
+    # 4 bytes (0 or 1) per u32; the multiply gathers them into the top nibble, in order
+    x = lax.bitcast_convert_type(x.reshape(words, 8, 4), jnp.uint32)
+    nibbles = (x * jnp.uint32(0x01020408)) >> 24
+    return lax.reduce(nibbles << (4 * jnp.arange(8, dtype=jnp.uint32)), jnp.uint32(0), lax.bitwise_or, (1,))
+
+
+def _shift(x: jnp.ndarray, k: int, fill: bool = False) -> jnp.ndarray:
+    """u32 [W]: bit stream ``x`` with bit i set to bit ``i - k`` of ``x`` (``fill`` outside)."""
+    w = x.shape[0]
+    q, s = divmod(abs(k), 32)
+    pad = jnp.full(q + 1, _ONES if fill else 0, jnp.uint32)
+    ext = jnp.concatenate([pad, x, pad])  # ext[j + q + 1] = x[j]
+    if k >= 0:  # out[i] = x[i - q] << s | x[i - q - 1] >> (32 - s)
+        near, far = ext[1 : 1 + w], ext[:w]
+        return near if s == 0 else (near << s) | (far >> (32 - s))
+    near, far = ext[2 * q + 1 : 2 * q + 1 + w], ext[2 * q + 2 : 2 * q + 2 + w]  # x[i + q], x[i + q + 1]
+    return near if s == 0 else (near >> s) | (far << (32 - s))
+
+
+@functools.cache
+def _masks(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """3 x u32 [W]: bit streams of the cells in the first column, in the last column, and of
+    the bits after the last cell."""
+    words = -(-(n * m) // 32)
+    masks = np.zeros((3, words * 32), bool)
+    masks[0, np.arange(n) * m] = True
+    masks[1, np.arange(n) * m + m - 1] = True
+    masks[2, n * m :] = True
+    packed = np.packbits(masks, axis=1, bitorder="little").view(np.uint32)
+    return packed[0], packed[1], packed[2]
+
+
+def _frontier_bits(free: jnp.ndarray, explored: jnp.ndarray) -> jnp.ndarray:
+    """u32 [W]: :func:`frontier_cells` of bool [N, M] grids as a bit stream (padding bits 0)."""
+    n, m = free.shape
+    first, last, tail = _masks(n, m)
+    e = _pack(jnp.asarray(explored, jnp.bool_).reshape(-1))
+    f = _pack(jnp.asarray(free, jnp.bool_).reshape(-1))
+    rows = (e & (_shift(e, 1, True) | first) & (_shift(e, -1, True) | last)) | tail  # outside = explored
+    eroded = rows & _shift(rows, m, True) & _shift(rows, -m, True)
+    return f & e & ~eroded
+
+
+def _select_bit(word: jnp.ndarray, rank: jnp.ndarray) -> jnp.ndarray:
+    """i32: position of the set bit of u32 ``word`` with ``rank`` (0-based) set bits below it."""
+    pos = jnp.zeros_like(rank)
+    for step in (16, 8, 4, 2, 1):
+        cand = pos + step
+        below = lax.population_count(word & ((jnp.uint32(1) << cand.astype(jnp.uint32)) - 1))
+        pos = jnp.where(below.astype(jnp.int32) <= rank, cand, pos)
+    return pos
+
+
+def _truncate(bits: jnp.ndarray, running: jnp.ndarray, keep: int) -> jnp.ndarray:
+    """u32 [W]: bit stream ``bits`` with only its first ``keep`` set bits (``running`` i32 [W] the
+    inclusive running popcount)."""
+    words = bits.shape[0]
+    w = jnp.minimum(jnp.searchsorted(running, keep, side="left"), words - 1).astype(jnp.int32)
+    rank = keep - 1 - (running[w] - lax.population_count(bits[w]).astype(jnp.int32))
+    last = _select_bit(bits[w], rank).astype(jnp.uint32)
+    mask = (jnp.uint32(2) << last) - 1  # bits 0..last (all bits when last = 31)
+    idx = jnp.arange(words, dtype=jnp.int32)
+    cut = jnp.where(idx < w, bits, jnp.where(idx == w, bits & mask, jnp.uint32(0)))
+    return jnp.where(running[-1] > keep, cut, bits)
+
+
+# ----------------------------------------------------------------------------- components
 
 
 def _check(max_frontiers: int, min_size: int, max_cells: int) -> None:
@@ -83,72 +155,167 @@ def _check(max_frontiers: int, min_size: int, max_cells: int) -> None:
         raise UserError(f"frontiers: need 1 <= max_frontiers <= max_cells, got {max_frontiers}, {max_cells}")
     if min_size < 1:
         raise UserError(f"frontiers: min_size must be >= 1, got {min_size}")
-    if max_cells > 46340:  # the sort key size * max_cells + index must fit int32
+    if max_cells > 46340:  # the sort key size * capacity + index must fit int32
         raise UserError(f"frontiers: max_cells must be <= 46340, got {max_cells}")
 
 
-def _neighbours(lin: jnp.ndarray, in_list: jnp.ndarray, shape: tuple[int, int]) -> jnp.ndarray:
-    """i32 [C, 8]: list index of each 8-neighbour that is in the list, else the cell's own index.
+def _links(
+    bits: jnp.ndarray, excl: jnp.ndarray, lin: jnp.ndarray, in_list: jnp.ndarray, shape: tuple[int, int]
+) -> jnp.ndarray:
+    """i32 [C, 4]: per list cell the list index of up to 4 linked 8-neighbours, else its own.
 
-    lin  i32 [C] ascending linear indices (row * M + col); the left and right neighbours are the
-    adjacent entries, the three cells above (below) are consecutive indices found by one binary
-    search from ``lin - M - 1`` (``lin + M - 1``)."""
+    bits u32 [W] the listed cells as a stream, excl i32 [W] set bits before each word, lin i32
+    [C] the cells' linear indices, in_list bool [C] False on padding slots. Slot (up, left,
+    down, right) holds that 4-neighbour, else the diagonal (up-left, down-left, down-right,
+    up-right) if neither 4-neighbour beside it is set: a dropped diagonal link is bridged by a
+    4-neighbour, so components stay those of the 8-neighbourhood, and the links are symmetric."""
     n, m = shape
-    cap = lin.shape[0]
-    ids = jnp.arange(cap, dtype=jnp.int32)
-    row, col = lin // m, lin % m
+    first, last, _ = (jnp.asarray(x) for x in _masks(n, m))
+    left, right = _shift(bits, 1) & ~first, _shift(bits, -1) & ~last
+    up, down = _shift(bits, m), _shift(bits, -m)
+    up_left, up_right = _shift(bits, m + 1) & ~first, _shift(bits, m - 1) & ~last
+    down_left, down_right = _shift(bits, 1 - m) & ~first, _shift(bits, -1 - m) & ~last
+    streams = jnp.stack(
+        [
+            up,
+            up_left & ~left & ~up,
+            left,
+            down_left & ~down & ~left,
+            down | (down_right & ~right),
+            right,
+            up_right & ~up & ~right,
+        ],
+        axis=1,
+    )  # u32 [W, 7]
+    b = (lin & 31).astype(jnp.uint32)
+    flag = ((streams[lin >> 5] >> b[:, None]) & 1).astype(jnp.bool_) & in_list[:, None]  # bool [C, 7]
 
-    def at(pos: jnp.ndarray, target: jnp.ndarray) -> jnp.ndarray:
-        """bool [C]: list entry ``pos`` holds linear index ``target``."""
-        return lin[jnp.clip(pos, 0, cap - 1)] == target
+    def rank(q):  # list index a cell at linear q (clipped) has or would have
+        q = jnp.clip(q, 0, bits.shape[0] * 32 - 1)
+        w = q >> 5
+        below = bits[w] & ((jnp.uint32(1) << (q & 31).astype(jnp.uint32)) - 1)
+        return excl[w] + lax.population_count(below).astype(jnp.int32)
 
-    def entry(pos: jnp.ndarray, dr: int, dc: int) -> jnp.ndarray:
-        inside = in_list & (row + dr >= 0) & (row + dr < n) & (col + dc >= 0) & (col + dc < m)
-        return jnp.where(inside & at(pos, lin + dr * m + dc), jnp.clip(pos, 0, cap - 1), ids)
-
-    out = []
-    for dr in (-1, 1):
-        # The list is strictly ascending: the cells at linear q - 1, q, q + 1 (q = lin + dr * M)
-        # that are present follow each other from the first entry >= q - 1.
-        left = jnp.searchsorted(lin, lin + dr * m - 1, side="left").astype(jnp.int32)
-        mid = left + at(left, lin + dr * m - 1).astype(jnp.int32)
-        right = mid + at(mid, lin + dr * m).astype(jnp.int32)
-        out += [entry(left, dr, -1), entry(mid, dr, 0), entry(right, dr, 1)]
-    out += [entry(ids - 1, 0, -1), entry(ids + 1, 0, 1)]
-    return jnp.stack(out, axis=1)
+    ids = jnp.arange(lin.shape[0], dtype=jnp.int32)
+    above, below = rank(lin - m), rank(lin + m)  # up-left = above - 1, up-right = above (no up)
+    slots = [
+        jnp.where(flag[:, 0], above, jnp.where(flag[:, 1], above - 1, ids)),
+        jnp.where(flag[:, 2], ids - 1, jnp.where(flag[:, 3], below - 1, ids)),
+        jnp.where(flag[:, 4], below, ids),  # down, else down-right (also `below`: no down)
+        jnp.where(flag[:, 5], ids + 1, jnp.where(flag[:, 6], above, ids)),
+    ]
+    return jnp.stack(slots, axis=1)
 
 
-def _labels(neighbours: jnp.ndarray) -> jnp.ndarray:
+def _labels(links: jnp.ndarray) -> jnp.ndarray:
     """i32 [C]: each cell's component label, the smallest list index in its component.
 
-    neighbours  i32 [C, 8] list index of each 8-neighbour in the list, else the cell's own.
+    links  i32 [C, L] list index of linked cells (symmetric), else the cell's own.
     FastSV (Zhang et al. 2020): hook each parent and each cell onto the smallest grandparent
-    among the neighbours, then shortcut, until nothing changes (a handful of rounds)."""
+    among the links, then shortcut, until nothing changes (a handful of rounds)."""
+
     def step(state):
         parent, _ = state
         grand = parent[parent]
-        low = jnp.min(grand[neighbours], axis=1)
+        low = jnp.min(grand[links], axis=1)
         new = parent.at[parent].min(low)  # stochastic hooking
         new = jnp.minimum(new, low)  # aggressive hooking
         new = jnp.minimum(new, new[new])  # shortcutting
         return new, jnp.any(new != parent)
 
-    ids = jnp.arange(neighbours.shape[0], dtype=jnp.int32)
-    parent, _ = jax.lax.while_loop(lambda s: s[1], step, (ids, jnp.bool_(True)))
+    ids = jnp.arange(links.shape[0], dtype=jnp.int32)
+    parent, _ = lax.while_loop(lambda s: s[1], step, (ids, jnp.bool_(True)))
     return parent
 
 
-def _top_k(key: jnp.ndarray, k: int) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """(values, indices) i32 [k] of the k largest of ``key`` i32 [C] (distinct values), largest
-    first: k argmax passes (several times faster than lax.top_k for k << C on XLA:CPU)."""
-    def body(i, state):
-        rest, vals, idx = state
-        j = jnp.argmax(rest).astype(jnp.int32)
-        return rest.at[j].set(jnp.iinfo(jnp.int32).min), vals.at[i].set(rest[j]), idx.at[i].set(j)
+def _top_k(key: jnp.ndarray, k: int) -> jnp.ndarray:
+    """i32 [k]: the k largest of ``key`` i32 [C] (distinct, or -1), largest first, -1 after
+    the last: k max passes under the previous value (vectorised; lax.top_k is slower on CPU)."""
 
-    init = (key, jnp.zeros(k, jnp.int32), jnp.zeros(k, jnp.int32))
-    _, vals, idx = jax.lax.fori_loop(0, k, body, init)
-    return vals, idx
+    def body(i, state):
+        prev, out = state
+        val = jnp.max(jnp.where(key < prev, key, -1))
+        return val, out.at[i].set(val)
+
+    init = (jnp.int32(jnp.iinfo(jnp.int32).max), jnp.zeros(k, jnp.int32))
+    return lax.fori_loop(0, k, body, init)[1]
+
+
+def _grouped(bits, running, count, shape, cap, max_frontiers, min_size):
+    """(points f32 [K, 2], sizes i32 [K], valid bool [K]) of the ``count`` <= ``cap`` cells of
+    the stream ``bits`` u32 [W] (``running`` i32 [W] its inclusive running popcount)."""
+    m = shape[1]
+    words = bits.shape[0]
+    pc = lax.population_count(bits).astype(jnp.int32)
+    excl = running - pc
+    ids = jnp.arange(cap, dtype=jnp.int32)
+    in_list = ids < count
+    # Slot -> word: each word marks its first slot, a running max fills the rest.
+    start = jnp.zeros(cap, jnp.int32).at[excl].max(jnp.arange(words, dtype=jnp.int32), mode="drop")
+    word = lax.cummax(start)
+    lin = word * 32 + _select_bit(bits[word], ids - excl[word])
+    lab = _labels(_links(bits, excl, lin, in_list, shape))
+    row, col = lin // m, lin % m
+    weight = in_list.astype(jnp.int32)
+    sizes = jax.ops.segment_sum(weight, lab, num_segments=cap)
+    sum_row = jax.ops.segment_sum(row * weight, lab, num_segments=cap)
+    sum_col = jax.ops.segment_sum(col * weight, lab, num_segments=cap)
+    keep = in_list & (lab == ids) & (sizes >= min_size)
+    top = _top_k(jnp.where(keep, sizes * cap + (cap - 1 - ids), -1), max_frontiers)  # size, then first cell
+    valid = top >= 0
+    order = jnp.where(valid, cap - 1 - top % cap, 0)
+    size_k = jnp.where(valid, top // cap, 0)
+    denom = jnp.maximum(size_k, 1).astype(jnp.float32)
+    points = jnp.stack([sum_row[order], sum_col[order]], axis=1).astype(jnp.float32) / denom[:, None]
+    return jnp.where(valid[:, None], points, jnp.float32(0.0)), size_k, valid
+
+
+def _tiers(max_frontiers: int, max_cells: int) -> list[int]:
+    """Ascending list capacities, multiples of 32 from ``_TIERS``, the last = max_cells."""
+    caps = {-(-int(max_cells * t) // 32) * 32 for t in _TIERS}
+    return sorted(c for c in caps if max(_MIN_TIER, max_frontiers) <= c < max_cells) + [max_cells]
+
+
+def _components(
+    bits: jnp.ndarray, shape: tuple[int, int], max_frontiers: int, min_size: int, max_cells: int
+) -> Frontiers:
+    """Frontiers of one map from its frontier bit stream u32 [W]: the first ``max_cells`` cells
+    are grouped in the smallest tier that holds them."""
+    running = jnp.cumsum(lax.population_count(bits).astype(jnp.int32))
+    total = running[-1]
+    bits = _truncate(bits, running, max_cells)
+    running = jnp.minimum(running, max_cells)
+    count = jnp.minimum(total, max_cells)
+    caps = _tiers(max_frontiers, max_cells)
+    branches = [
+        functools.partial(_grouped, shape=shape, cap=c, max_frontiers=max_frontiers, min_size=min_size)
+        for c in caps
+    ]
+    tier = jnp.searchsorted(jnp.asarray(caps[:-1], jnp.int32), count, side="left")
+    points, sizes, valid = lax.switch(tier, branches, bits, running, count)
+    return Frontiers(points=points, sizes=sizes, valid=valid, num_cells=total)
+
+
+@functools.cache
+def _frontiers_for(max_frontiers: int, min_size: int, max_cells: int):
+    """frontiers for static sizes, with the batching rule ``jax.vmap`` uses."""
+
+    @jax.custom_batching.custom_vmap
+    def one(free, explored):
+        return _components(_frontier_bits(free, explored), free.shape, max_frontiers, min_size, max_cells)
+
+    @one.def_vmap
+    def batched(axis_size, in_batched, free, explored):
+        def lead(x, is_batched):
+            return x if is_batched else jnp.broadcast_to(x, (axis_size, *x.shape))
+
+        free, explored = (lead(x, b) for x, b in zip((free, explored), in_batched, strict=True))
+        bits = jax.vmap(_frontier_bits)(free, explored)  # dense work: batched
+        shape = free.shape[1:]
+        out = lax.map(lambda b: _components(b, shape, max_frontiers, min_size, max_cells), bits)
+        return out, Frontiers(True, True, True, True)
+
+    return one
 
 
 def frontiers(
@@ -165,29 +332,12 @@ def frontiers(
     max_frontiers   static int K, rows of the result
     min_size        static int, smaller components are dropped (cells)
     max_cells       static int, capacity of the frontier-cell list (<= 46340)
-    """
+
+    Under ``jax.vmap`` the maps after the erosion run one by one (a custom batching rule,
+    ``lax.map``); not differentiable."""
     _check(max_frontiers, min_size, max_cells)
     if jnp.ndim(free) != 2 or jnp.shape(free) != jnp.shape(explored):
         raise UserError(f"frontiers: need two [N, M] grids, got {jnp.shape(free)} and {jnp.shape(explored)}")
-    cells = frontier_cells(free, explored)
-    n, m = cells.shape
-    cap = max_cells
-    lin, count = _compact(cells.reshape(-1), cap)
-    ids = jnp.arange(cap, dtype=jnp.int32)
-    in_list = ids < count
-    lab = _labels(_neighbours(lin, in_list, (n, m)))
-    # Sizes and moments per component (segment id = the component's first cell).
-    row, col = lin // m, lin % m
-    weight = in_list.astype(jnp.int32)
-    sizes = jax.ops.segment_sum(weight, lab, num_segments=cap)
-    sum_row = jax.ops.segment_sum(row * weight, lab, num_segments=cap)
-    sum_col = jax.ops.segment_sum(col * weight, lab, num_segments=cap)
-    keep = in_list & (lab == ids) & (sizes >= min_size)
-    key = jnp.where(keep, sizes * cap + (cap - 1 - ids), -1)  # size desc, then first cell
-    top, order = _top_k(key, max_frontiers)
-    valid = top >= 0
-    size_k = jnp.where(valid, sizes[order], 0).astype(jnp.int32)
-    denom = jnp.maximum(size_k, 1).astype(jnp.float32)
-    points = jnp.stack([sum_row[order].astype(jnp.float32) / denom, sum_col[order].astype(jnp.float32) / denom], axis=1)
-    points = jnp.where(valid[:, None], points, jnp.float32(0.0))
-    return Frontiers(points=points, sizes=size_k, valid=valid, num_cells=count.astype(jnp.int32))
+    free = jnp.asarray(free, jnp.bool_)
+    explored = jnp.asarray(explored, jnp.bool_)
+    return _frontiers_for(max_frontiers, min_size, max_cells)(free, explored)

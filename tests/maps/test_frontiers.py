@@ -13,11 +13,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from objnav_jax.errors import UserError
-from objnav_jax.maps.frontiers import frontier_cells, frontiers
+from objnav_jax.maps.frontiers import _frontier_bits, _tiers, frontier_cells, frontiers
 from tests.maps.synthetic_maps import apartment, explored_from_views
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
-from reference_planning import frontier_cells_cv2, frontiers_cv2
+from reference_planning import components_cv2, frontier_cells_cv2, frontiers_cv2
 
 _jit_frontiers = jax.jit(frontiers, static_argnames=("max_frontiers", "min_size", "max_cells"))
 
@@ -47,6 +47,17 @@ def random_maps(seed, shape):
 def test_frontier_cells_equal_cv2_erode(seed):
     free, explored = random_maps(seed, (37, 53))
     np.testing.assert_array_equal(np.asarray(frontier_cells(free, explored)), frontier_cells_cv2(free, explored))
+
+
+@pytest.mark.parametrize("shape", [(37, 53), (5, 7), (1, 40), (40, 1), (64, 64), (33, 32), (3, 96)])
+def test_frontier_bit_stream_equals_cv2_erode(shape):
+    """The packed stream (cell i at bit i % 32 of word i // 32) holds the frontier cells and
+    nothing in the bits after the last cell."""
+    free, explored = random_maps(sum(shape), shape)
+    bits = np.asarray(jax.jit(_frontier_bits)(free, explored))
+    cells = np.unpackbits(bits.view(np.uint8), bitorder="little").astype(bool)
+    np.testing.assert_array_equal(cells[: free.size].reshape(shape), frontier_cells_cv2(free, explored))
+    assert not cells[free.size :].any()
 
 
 @settings(max_examples=25, deadline=None)
@@ -117,6 +128,74 @@ def test_capacity_overflow_reports_count():
     out = _jit_frontiers(free, explored, max_frontiers=4, min_size=1, max_cells=64)
     assert total > 64 and int(out.num_cells) == total
     assert int(out.sizes.sum()) <= 64
+
+
+def first_cells(cells, keep):
+    """bool [N, M]: only the first ``keep`` True cells of ``cells`` in raster order."""
+    out = np.zeros(cells.size, bool)
+    out[np.flatnonzero(cells)[:keep]] = True
+    return out.reshape(cells.shape)
+
+
+def test_capacity_tiers_vmap_equals_loop_and_opencv():
+    """One batch whose maps take different list capacities (tiers 2048, 3072, 4096: both sides
+    of the first tier's edge, and one over max_cells): each equals OpenCV (over max_cells: on
+    the first max_cells cells in raster order) and the vmapped call equals a loop over the maps."""
+    assert _tiers(16, 4096) == [2048, 3072, 4096]
+    shape, rng = (20, 1030), np.random.default_rng(0)
+    ring = np.zeros(shape, bool)
+    ring[3:16, 8:1021] = True  # 13 x 1013 explored box: a ring of exactly 2048 cells
+    ring_dot = ring.copy()
+    ring_dot[18, 1025] = True  # one more frontier cell
+    dense = rng.random(shape) > 0.015  # scattered unexplored cells: ~2.2k frontier cells
+    many = rng.random(shape) > 0.5  # ~9k frontier cells, over max_cells
+    small = np.zeros(shape, bool)
+    small[5:12, 100:300] = True
+    explored = np.stack([ring, ring_dot, dense, many, small])
+    free = np.ones((5, *shape), bool)
+    free[3] = rng.random(shape) > 0.1
+    counts = [int(frontier_cells_cv2(f, e).sum()) for f, e in zip(free, explored, strict=True)]
+    assert counts[:2] == [2048, 2049] and 2048 < counts[2] <= 3072 and counts[3] > 4096 and counts[4] < 1024
+
+    def fn(f, e):
+        return frontiers(f, e, max_frontiers=16, min_size=2, max_cells=4096)
+
+    batched = jax.jit(jax.vmap(fn))(free, explored)
+    single = jax.jit(fn)
+    for b in range(len(free)):
+        one = single(free[b], explored[b])
+        chex.assert_trees_all_equal(jax.tree.map(lambda x, b=b: x[b], batched), one)
+        points, sizes = components_cv2(first_cells(frontier_cells_cv2(free[b], explored[b]), 4096), 16, 2)
+        k = len(sizes)
+        np.testing.assert_array_equal(np.asarray(one.sizes[:k]), sizes)
+        np.testing.assert_allclose(np.asarray(one.points[:k]), points, atol=1e-3, rtol=0)
+        assert np.asarray(one.valid[:k]).all() and not np.asarray(one.valid[k:]).any()
+        assert int(one.num_cells) == counts[b]
+
+
+def test_capacity_overflow_equals_opencv_on_first_cells():
+    free, explored = random_maps(3, (24, 31))
+    out = _jit_frontiers(free, explored, max_frontiers=8, min_size=1, max_cells=100)
+    points, sizes = components_cv2(first_cells(frontier_cells_cv2(free, explored), 100), 8, 1)
+    np.testing.assert_array_equal(np.asarray(out.sizes[: len(sizes)]), sizes)
+    np.testing.assert_allclose(np.asarray(out.points[: len(sizes)]), points, atol=1e-3, rtol=0)
+
+
+def test_partial_and_nested_vmap_equal_loop():
+    maps = [random_maps(s, (24, 31)) for s in range(4)]
+    free = np.stack([m[0] for m in maps])
+    explored = np.stack([m[1] for m in maps])
+
+    def fn(f, e):
+        return frontiers(f, e, max_frontiers=8, min_size=2, max_cells=744)
+
+    single = jax.jit(fn)
+    shared = jax.jit(jax.vmap(fn, in_axes=(None, 0)))(free[0], explored)
+    nested = jax.jit(jax.vmap(jax.vmap(fn)))(free.reshape(2, 2, 24, 31), explored.reshape(2, 2, 24, 31))
+    for b in range(4):
+        chex.assert_trees_all_equal(jax.tree.map(lambda x, b=b: x[b], shared), single(free[0], explored[b]))
+        one = single(free[b], explored[b])
+        chex.assert_trees_all_equal(jax.tree.map(lambda x, b=b: x[b // 2, b % 2], nested), one)
 
 
 def test_jit_equals_eager_vmap_equals_loop_no_retrace():
