@@ -20,7 +20,9 @@ Per step (``BatchAgent.act``):
 Batching choice (measured on the 2-core CPU): every map op runs as a loop of single-slot jitted
 calls, each slot's state donated. A vmapped fuse over 8 slots took 17.8 ms against 9.8 ms for the
 loop; a vmapped geodesic field over 16 crops of 128^2 took 33x one crop, and only the few slots
-that replan on a step need one. The loops are in ``BatchAgent.act`` and nowhere else.
+that replan on a step need one. The loops are in ``BatchAgent.act`` and nowhere else; they run
+on ``agent.host_threads`` threads (``BatchAgent._each``), since XLA:CPU runs one small call on
+one core.
 """
 
 from __future__ import annotations
@@ -271,8 +273,8 @@ class BatchAgent:
         self._box = np.zeros((self.num_envs, 4), np.int64)
         self._model_thread = ThreadPoolExecutor(1, thread_name_prefix="objnav-scores")
         self._score_job = None  # (future of the due slots' scores, [(slot index, _Slot)])
-        threads = min(a.host_threads, self.num_envs)
-        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="objnav-slots") if threads > 1 else None
+        self._threads = min(a.host_threads, self.num_envs)
+        self._pool = ThreadPoolExecutor(self._threads, thread_name_prefix="objnav-slots") if self._threads > 1 else None
 
     def _each(self, fn: Callable[[int], object], slots: Sequence[int]) -> dict:
         """{slot: fn(slot)} for independent per-slot jitted calls, spread over the host threads
@@ -281,7 +283,7 @@ class BatchAgent:
         slots = list(slots)
         if self._pool is None or len(slots) < 2:
             return {i: fn(i) for i in slots}
-        n = self._pool._max_workers
+        n = self._threads
 
         def run(chunk):
             out = {i: fn(i) for i in chunk}
@@ -541,6 +543,7 @@ class BatchAgent:
         goal_explored = np.zeros(self.num_envs, bool)
         here_now = np.full(self.num_envs, np.inf, np.float32)
         decay = np.float32(self.cfg.map.value_decay)
+
         def perceive(i):
             self.states[i], out = _perceive(
                 self.spec, self.nav, self.planner, self.value_mode, self.states[i], obs.depth[i], sem[i], pose[i],

@@ -3,7 +3,8 @@
 The categories of the largest pixel shares over all frames of a set (at most ``max_objects``,
 each above ``min_share``) are listed in the fixed category order (objnav_jax.categories), so a
 set of objects always gives the same sentence: most captions repeat, and their embeddings are
-cache hits (listing by share made 3-4x more distinct sentences, each a MiniLM call). The room type is the one whose indicative objects
+cache hits (listed by share, the same objects made several sentences, each a MiniLM call).
+The room type is the one whose indicative objects
 (``ROOM_OBJECTS``) cover the most pixels, e.g. "A robot observes a bedroom-like scene with a
 bed, a nightstand and a wardrobe." The same frames always give the same sentence.
 """
