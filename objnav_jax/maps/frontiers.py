@@ -30,6 +30,7 @@ import numpy as np
 from jax import lax
 
 from objnav_jax.errors import UserError
+from objnav_jax.maps.batching import with_batch_axis
 
 __all__ = ["DEFAULT_MAX_CELLS", "Frontiers", "frontier_cells", "frontiers"]
 
@@ -306,10 +307,7 @@ def _frontiers_for(max_frontiers: int, min_size: int, max_cells: int):
 
     @one.def_vmap
     def batched(axis_size, in_batched, free, explored):
-        def lead(x, is_batched):
-            return x if is_batched else jnp.broadcast_to(x, (axis_size, *x.shape))
-
-        free, explored = (lead(x, b) for x, b in zip((free, explored), in_batched, strict=True))
+        free, explored = with_batch_axis(axis_size, in_batched, (free, explored))
         bits = jax.vmap(_frontier_bits)(free, explored)  # dense work: batched
         shape = free.shape[1:]
         out = lax.map(lambda b: _components(b, shape, max_frontiers, min_size, max_cells), bits)

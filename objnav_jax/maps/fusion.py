@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from objnav_jax.maps.batching import with_batch_axis
 from objnav_jax.maps.geometry import column_free_depth, pixel_rays, pose_to_cell, view_cone, window_origin
 from objnav_jax.maps.spec import MapSpec
 from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState
@@ -164,10 +165,7 @@ def _fuse_for(spec: MapSpec):
 
     @one.def_vmap
     def batched(axis_size, in_batched, state, depth, semantic, pose):
-        def lead(x, is_batched):
-            return jnp.asarray(x) if is_batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
-
-        args = jax.tree_util.tree_map(lead, (state, depth, semantic, pose), tuple(in_batched))
+        args = with_batch_axis(axis_size, in_batched, (state, depth, semantic, pose))
         out = _looped_fuse(spec, *args)
         return out, jax.tree_util.tree_map(lambda _: True, out)
 

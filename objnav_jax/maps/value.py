@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from objnav_jax.maps.batching import with_batch_axis
 from objnav_jax.maps.geometry import column_free_depth, view_cone, window_origin
 from objnav_jax.maps.spec import MapSpec
 from objnav_jax.maps.state import MapState
@@ -127,10 +128,7 @@ def _update_for(spec: MapSpec, mode: ValueMode):
 
     @one.def_vmap
     def batched(axis_size, in_batched, state, score, depth, pose, decay):
-        def lead(x, is_batched):
-            return jnp.asarray(x) if is_batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
-
-        args = jax.tree_util.tree_map(lead, (state, score, depth, pose, decay), tuple(in_batched))
+        args = with_batch_axis(axis_size, in_batched, (state, score, depth, pose, decay))
         out = _looped_update(spec, mode, *args)
         return out, jax.tree_util.tree_map(lambda _: True, out)
 
