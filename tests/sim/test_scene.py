@@ -9,7 +9,8 @@ from scipy import ndimage
 from objnav_jax.categories import CATEGORIES, GOAL_CATEGORIES
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.scene import (
-    CATEGORY_SPECS, CEILING_M, CELL_M, ROOM_TYPES, cell_to_world, generate_scene, world_to_cell)
+    CATEGORY_SPECS, CEILING_M, CELL_M, MAX_AREA_M2, MAX_ROOMS, MIN_AREA_M2, MIN_ROOMS, ROOM_TYPES, cell_to_world,
+    generate_scene, world_to_cell)
 from objnav_jax.sim.procedural.scene_io import load_scene, save_scene
 from objnav_jax.sim.types import EpisodeError
 
@@ -29,13 +30,13 @@ def test_same_seed_same_scene():
     assert not np.array_equal(a.height, c.height)
 
 
-def test_layout_like_hm3d_apartments(scenes):
+def test_layout_like_hm3d_homes(scenes):
     for s in scenes:
-        assert 4 <= len(s.rooms) <= 9
+        assert MIN_ROOMS <= len(s.rooms) <= MAX_ROOMS
         assert {r.type for r in s.rooms} <= set(ROOM_TYPES)
         assert {"living_room", "kitchen", "bedroom", "bathroom"} <= {r.type for r in s.rooms}
         area = sum((r.r1 - r.r0) * (r.c1 - r.c0) for r in s.rooms) * CELL_M**2
-        assert 35 <= area <= 150, area
+        assert 0.85 * MIN_AREA_M2 <= area <= MAX_AREA_M2, area  # room floors, without the walls
         # walls reach the ceiling; column heights are floor, furniture or wall
         assert s.height.max() == np.float32(CEILING_M) and s.height.min() == 0
         assert s.height.dtype == np.float32 and s.category.dtype == np.int32 and s.instance.dtype == np.int32

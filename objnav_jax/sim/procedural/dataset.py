@@ -49,7 +49,7 @@ MIN_GEODESIC_M = 1.0
 MAX_GEODESIC_M = 30.0
 RATIO_THRESHOLD = 1.05
 _CANDIDATES = 4096  # start cells tried per episode
-GENERATOR_VERSION = 2  # bump when scenes or episodes change for the same seed
+GENERATOR_VERSION = 3  # bump when scenes or episodes change for the same seed
 
 
 def scene_id(seed: int, k: int) -> str:

@@ -13,8 +13,10 @@ Grid <-> world (habitat frame, y up): cell (row, col) covers world
 ``z in [Z_MIN + row * CELL_M, ...)``; :func:`cell_to_world` and :func:`world_to_cell` are the
 only conversions. The floor is at y = 0.
 
-Apartments: a rectangle of about 40..150 m^2 split recursively (BSP) into 4..9 rooms, each
-split wall gets a 0.9 m doorway, so every room is reachable. Rooms get types (living room,
+Homes: a rectangle of about 80..210 m^2 (sides up to 14.5 m) split recursively (BSP) into
+6..12 rooms, each split wall gets a 0.9 m doorway, so every room is reachable (generator
+version 3; version 2 had 40..150 m^2 and 4..9 rooms, small enough that nearest-frontier
+exploration found almost every target within habitat's 500 steps). Rooms get types (living room,
 kitchen, bedroom, bathroom, dining room, office, hallway) and furniture by type with
 co-occurrence (toilet + sink + bathtub, bed + nightstands + wardrobe, sofa + tv + coffee
 table, dining table + chairs, desk + chair + bookshelf, ...), plus low uncategorised clutter.
@@ -54,6 +56,8 @@ CEILING_M = 2.6  # ceiling and wall height, metres
 OUTER_WALL_CELLS = 4  # 0.2 m
 INNER_WALL_CELLS = 2  # 0.1 m
 DOOR_CELLS = 18  # 0.9 m
+MIN_ROOMS, MAX_ROOMS = 6, 12  # rooms per home, uniform
+MIN_AREA_M2, MAX_AREA_M2 = 80.0, 210.0  # floor area bounds (the sides are clipped to 14.5 m)
 AGENT_RADIUS_M = 0.18  # the agent's radius (sim.agent_radius_m's default)
 # Furniture is removed until a disc of this radius reaches every room and doorway approach:
 # passages at least 0.6 m wide, as in real homes (an agent of 0.18 m squeezing through 0.4 m
@@ -189,8 +193,10 @@ def _assign_types(rng: np.random.Generator, leaves) -> list[str]:
     """Room types by size: the largest is the living room, the smallest a bathroom."""
     n = len(leaves)
     extra = ["bedroom", "dining_room", "office", "bathroom", "hallway"]
+    more = ["bedroom", "bathroom", "office", "hallway"]  # beyond the ninth room, repeats
     base = ["living_room", "kitchen", "bedroom", "bathroom"]
     types = base + [str(t) for t in rng.permutation(extra)][: n - len(base)]
+    types += [more[int(k)] for k in rng.integers(len(more), size=max(n - len(types), 0))]
     by_area = np.argsort([-(r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in leaves])
     # largest: living room; smallest: bathroom; the rest shuffled
     rest = [t for t in types if t not in ("living_room",)]
@@ -446,8 +452,8 @@ def generate_scene(seed: int) -> Scene:
     instance = np.zeros((n, n), dtype=np.int32)
     room_map = np.full((n, n), -1, dtype=np.int32)
 
-    n_rooms = int(rng.integers(4, 10))
-    area = rng.uniform(max(40.0, 11.0 * n_rooms), min(150.0, 20.0 * n_rooms))
+    n_rooms = int(rng.integers(MIN_ROOMS, MAX_ROOMS + 1))
+    area = rng.uniform(max(MIN_AREA_M2, 12.0 * n_rooms), min(MAX_AREA_M2, 18.0 * n_rooms))
     aspect = rng.uniform(0.75, 1.33)
     w_m = float(np.clip(np.sqrt(area * aspect), 5.0, 14.5))
     d_m = float(np.clip(area / w_m, 5.0, 14.5))
