@@ -108,7 +108,7 @@ class MapConfig:
 class AgentConfig:
     """Frontier selection and waypoint navigation (paper III.C, III.D)."""
 
-    selector: Literal["random", "nearest", "value", "lm", "vlm"] = "value"
+    selector: Literal["random", "nearest", "value", "lm", "vlm", "oracle"] = "value"  # oracle: privileged
     max_frontiers: int = _rng(1, 512, default=32)
     min_frontier_size: int = _rng(1, 10000, default=5)  # cells
     reselect_every_steps: int = _rng(1, 10000, default=40)

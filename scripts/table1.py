@@ -30,6 +30,7 @@ SELECTORS = {  # Table I row -> config
     "value": "configs/selectors/value.yaml",
     "lm": "configs/selectors/lm.yaml",
     "vlm_paper": "configs/selectors/vlm_paper.yaml",
+    "oracle": "configs/selectors/oracle.yaml",  # not a method: the headroom of frontier selection
 }
 DETECTIONS = {  # detection mode -> overrides
     "gt": ["detection.mode=gt"],

@@ -61,7 +61,7 @@ def _check_against_ground_truth(cfg, episodes, records):
         assert r["collisions"] <= r["num_steps"]
 
 
-@pytest.mark.parametrize("selector", ["random", "nearest", "value", "lm", "vlm"])
+@pytest.mark.parametrize("selector", ["random", "nearest", "value", "lm", "vlm", "oracle"])
 def test_episodes_per_selector_match_ground_truth(selector, offline_models, tmp_path):
     cfg = small_config(selector, *E2E, f"vlm.cache_dir={tmp_path}")
     vlm = ScriptedVlm() if selector == "vlm" else None

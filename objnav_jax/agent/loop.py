@@ -231,9 +231,12 @@ class BatchAgent:
 
     models: the ModelClient (needed by the value map and the lm / vlm selectors; ``nearest``
     and ``random`` run without one). detector: the ``detection.mode=detector`` backend.
+    ground_truth: ``slot -> f32 [N, M]`` geodesic field of the slot's episode, for the
+    ``oracle`` selector only (objnav_jax.agent.oracle).
     """
 
-    def __init__(self, cfg: Config, num_envs: int, models=None, detector: Detector | None = None):
+    def __init__(self, cfg: Config, num_envs: int, models=None, detector: Detector | None = None,
+                 ground_truth: Callable[[int], np.ndarray] | None = None):
         self.cfg = cfg
         self.num_envs = int(num_envs)
         self.spec = MapSpec.from_config(cfg)
@@ -260,7 +263,14 @@ class BatchAgent:
 
             self.prompts = load_prompts(cfg.vlm.prompts_file)
             self.scorer = TextScorer(models, self.prompts.describe_target)
-        self.selector = make_selector(cfg, models, self.scorer)
+        if a.selector == "oracle":  # a diagnostic that reads the simulator's geodesic field
+            if ground_truth is None:
+                raise ValueError("agent.selector=oracle needs the simulator's ground truth (sim.backend=procedural)")
+            from objnav_jax.agent.oracle import OracleSelector
+
+            self.selector = OracleSelector(self.spec, lambda i: (self.slots[i].episode, ground_truth(i)))
+        else:
+            self.selector = make_selector(cfg, models, self.scorer)
         self.detector = resolve_detector(cfg, detector)
         self.noise = NoiseParams.from_config(cfg.detection, self.spec.focal_px)
         self.coarse_res = self.nav.planner.resolution_m

@@ -128,12 +128,17 @@ class BatchEvaluator:
         return self._models
 
     def _ensure(self):
+        if self._env is None:
+            self._env = make_env(self.cfg, self.num_envs)
         if self._agent is None:
             from objnav_jax.agent.loop import BatchAgent
 
-            self._agent = BatchAgent(self.cfg, self.num_envs, self.models)
-        if self._env is None:
-            self._env = make_env(self.cfg, self.num_envs)
+            truth = None
+            if self.cfg.agent.selector == "oracle":
+                if not hasattr(self._env, "ground_truth"):
+                    raise UserError(f"agent.selector=oracle needs sim.backend=procedural, not {self.cfg.sim.backend!r}")
+                truth = lambda slot: self._env.ground_truth(slot).distance_field  # noqa: E731 - the env may be rebuilt
+            self._agent = BatchAgent(self.cfg, self.num_envs, self.models, ground_truth=truth)
         return self._env, self._agent
 
     def _drop_env(self) -> None:
