@@ -75,7 +75,7 @@ def random_poses(scene, n: int, seed: int):
     return x, z, rng.uniform(-np.pi, np.pi, n)
 
 
-@pytest.mark.parametrize("size,n_poses,scene_seed", [((160, 120), 4, 11), ((320, 240), 2, 12)])
+@pytest.mark.parametrize("size,n_poses,scene_seed", [((160, 120), 4, 11), ((320, 240), 3, 12)])
 def test_matches_reference_raycaster(size, n_poses, scene_seed):
     scene = generate_scene(scene_seed)
     spec = RenderSpec(size[0], size[1], 79.0, 0.88, 0.5, 5.0)
