@@ -61,7 +61,7 @@ class OracleSelector:
         for k, (i, j) in enumerate(zip(row, col)):
             if -r <= i < GRID_CELLS + r and -r <= j < GRID_CELLS + r:
                 window = field[max(i - r, 0) : i + r + 1, max(j - r, 0) : j + r + 1]
-                out[k] = float(window.min()) if window.size else math.inf
+                out[k] = float(window.min())
         return out
 
     def choose(self, requests: Sequence[SelectRequest]) -> list[Choice]:

@@ -11,11 +11,10 @@ import numpy as np
 import skfmm
 from scipy import ndimage
 
-from objnav_jax.sim.procedural.scene import CELL_M, Scene, SceneObject, world_to_cell
+from objnav_jax.sim.procedural.scene import CELL_M, Scene, SceneObject, disc_mask, world_to_cell
 
 __all__ = [
     "OBSTACLE_MIN_M",
-    "disc_offsets",
     "geodesic_field",
     "lookup_distance",
     "obstacles",
@@ -33,26 +32,10 @@ def obstacles(scene: Scene) -> np.ndarray:
     return scene.height > OBSTACLE_MIN_M
 
 
-def disc_offsets(radius_m: float) -> np.ndarray:
-    """int32 [K, 2] (d_row, d_col) of the cells whose square comes nearer than ``radius_m``
-    to the centre of cell (0, 0): an agent disc at a cell centre overlaps exactly these."""
-    k = int(np.ceil(radius_m / CELL_M)) + 1
-    d = np.arange(-k, k + 1)
-    dr, dc = np.meshgrid(d, d, indexing="ij")
-    gap_r = np.maximum(np.abs(dr) - 0.5, 0.0) * CELL_M
-    gap_c = np.maximum(np.abs(dc) - 0.5, 0.0) * CELL_M
-    inside = gap_r**2 + gap_c**2 < radius_m**2
-    return np.stack([dr[inside], dc[inside]], axis=1).astype(np.int32)
-
-
 def traversible(scene: Scene, radius_m: float) -> np.ndarray:
     """bool [N, M]: cells whose centre can hold the agent disc of ``radius_m`` without
     touching an obstacle cell (the same rule the dynamics apply at any position)."""
-    off = disc_offsets(radius_m)
-    k = int(np.abs(off).max())
-    structure = np.zeros((2 * k + 1, 2 * k + 1), dtype=bool)
-    structure[off[:, 0] + k, off[:, 1] + k] = True
-    return ~ndimage.binary_dilation(obstacles(scene), structure=structure)
+    return ~ndimage.binary_dilation(obstacles(scene), structure=disc_mask(radius_m))
 
 
 def sees_object(scene: Scene, obj: SceneObject, cells: np.ndarray, eye_height_m: float,

@@ -44,6 +44,7 @@ __all__ = [
     "Scene",
     "SceneObject",
     "cell_to_world",
+    "disc_mask",
     "generate_scene",
     "world_to_cell",
 ]
@@ -150,6 +151,14 @@ def cell_to_world(row: np.ndarray, col: np.ndarray) -> tuple[np.ndarray, np.ndar
 def world_to_cell(x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Float cell coordinates (row, col) of world (x, z); the cell index is the floor."""
     return (np.asarray(z) - Z_MIN) / CELL_M, (np.asarray(x) - X_MIN) / CELL_M
+
+
+def disc_mask(radius_m: float) -> np.ndarray:
+    """bool [2k + 1, 2k + 1], centred: the cells whose square comes nearer than ``radius_m`` to
+    the centre of the middle cell (a disc at a cell centre overlaps exactly these)."""
+    k = int(np.ceil(radius_m / CELL_M)) + 1
+    gap = np.maximum(np.abs(np.arange(-k, k + 1)) - 0.5, 0.0) * CELL_M
+    return gap[:, None] ** 2 + gap[None, :] ** 2 < radius_m**2
 
 
 # ----------------------------------------------------------------------------- layout
@@ -495,9 +504,7 @@ def _keep_connected(height, category, instance, rooms, keep_free, objects) -> tu
     cells where a disc of PASSAGE_RADIUS_M fits reaches every room and every doorway
     approach; then renumber instance ids 1..n in place. Returns the kept objects."""
     objects = list(objects)
-    k = int(np.ceil(PASSAGE_RADIUS_M / CELL_M)) + 1
-    yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
-    disc = (np.maximum(np.abs(yy) - 0.5, 0) ** 2 + np.maximum(np.abs(xx) - 0.5, 0) ** 2) * CELL_M**2 < PASSAGE_RADIUS_M**2
+    disc = disc_mask(PASSAGE_RADIUS_M)
     while True:
         trav = ~ndimage.binary_dilation(height > 0.05, structure=disc)
         labels, _ = ndimage.label(trav)
