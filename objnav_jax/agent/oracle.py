@@ -50,7 +50,7 @@ class OracleSelector:
     def __init__(self, spec: MapSpec, truth: Callable[[int], tuple[Episode, np.ndarray]]):
         self.spec = spec
         self.truth = truth
-        self.radius = max(1, int(round(LOOKUP_RADIUS_M / CELL_M)))
+        self.radius = max(1, round(LOOKUP_RADIUS_M / CELL_M))
 
     def to_goal_m(self, episode: Episode, field: np.ndarray, points: np.ndarray) -> np.ndarray:
         """f64 [K]: true geodesic metres from each map point to the goal (inf: none near)."""
