@@ -14,9 +14,11 @@ from objnav_jax.config import load_config
 from objnav_jax.sim import load_episodes
 from objnav_jax.sim.episodes import read_episodes
 from objnav_jax.sim.procedural import ground_truth as gt
-from objnav_jax.sim.procedural.dataset import ensure_dataset, generate_dataset
-from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, PASSAGE_RADIUS_M, Scene, SceneObject, world_to_cell
-from objnav_jax.sim.procedural.scene_io import load_scene
+from objnav_jax.sim.procedural.dataset import GENERATOR_VERSION, ensure_dataset, generate_dataset
+from objnav_jax.sim.procedural.scene import (
+    CEILING_M, CELL_M, PASSAGE_RADIUS_M, Scene, SceneObject, generate_scene, world_to_cell,
+)
+from objnav_jax.sim.procedural.scene_io import load_scene, save_scene, scene_generator_version
 
 
 @pytest.fixture(scope="module")
@@ -100,6 +102,23 @@ def test_ensure_dataset_generates_once(tmp_path, monkeypatch):
     assert ensure_dataset(cfg) == path and path.stat().st_mtime_ns == mtime
     episodes = load_episodes(cfg)
     assert len(episodes) == 6 and {e.scene_id for e in episodes} == {"seed4/scene_0000.npz", "seed4/scene_0001.npz"}
+
+
+def test_ensure_dataset_regenerates_scenes_of_another_generator(tmp_path, monkeypatch):
+    """A scene file another generator version wrote (another checkout sharing scenes_dir) is
+    not trusted: the dataset is generated again and the file restamped."""
+    monkeypatch.chdir(tmp_path)
+    cfg = load_config(None, ["dataset.num_scenes=1", "dataset.episodes_per_scene=2", "dataset.seed=4",
+                             f"sim.scenes_dir={tmp_path / 'scenes'}"])
+    path = ensure_dataset(cfg)
+    scene_file = tmp_path / "scenes" / "seed4" / "scene_0000.npz"
+    assert scene_generator_version(scene_file) == GENERATOR_VERSION
+    other = generate_scene(123)
+    save_scene(scene_file, other, GENERATOR_VERSION - 1)
+    mtime = path.stat().st_mtime_ns
+    assert ensure_dataset(cfg) == path and path.stat().st_mtime_ns > mtime
+    assert scene_generator_version(scene_file) == GENERATOR_VERSION
+    assert not np.array_equal(load_scene(scene_file).height, other.height)
 
 
 def test_view_points_see_the_object():

@@ -9,8 +9,8 @@ from scipy import ndimage
 from objnav_jax.categories import CATEGORIES, GOAL_CATEGORIES
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.scene import (
-    CATEGORY_SPECS, CEILING_M, CELL_M, MAX_AREA_M2, MAX_ROOMS, MIN_AREA_M2, MIN_ROOMS, ROOM_TYPES, cell_to_world,
-    generate_scene, world_to_cell)
+    CATEGORY_SPECS, CEILING_M, CELL_M, MAX_AREA_M2, MAX_ROOMS, MIN_AREA_M2, MIN_ROOMS, ROOM_TYPES, SOCIAL_ROOM_TYPES,
+    cell_to_world, generate_scene, world_to_cell)
 from objnav_jax.sim.procedural.scene_io import load_scene, save_scene
 from objnav_jax.sim.types import EpisodeError
 
@@ -40,6 +40,19 @@ def test_layout_like_hm3d_homes(scenes):
         # walls reach the ceiling; column heights are floor, furniture or wall
         assert s.height.max() == np.float32(CEILING_M) and s.height.min() == 0
         assert s.height.dtype == np.float32 and s.category.dtype == np.int32 and s.instance.dtype == np.int32
+
+
+def test_day_and_night_zones_are_separate(scenes):
+    """The rooms of each zone fill a rectangle of their own: the day zone's bounding box holds no
+    night-zone room, and the night zone's none of the day's."""
+    for s in scenes:
+        zones = [[r for r in s.rooms if (r.type in SOCIAL_ROOM_TYPES) == day] for day in (True, False)]
+        for mine, other in (zones, zones[::-1]):
+            r0, r1 = min(r.r0 for r in mine), max(r.r1 for r in mine)
+            c0, c1 = min(r.c0 for r in mine), max(r.c1 for r in mine)
+            assert not any(r.r0 < r1 and r.r1 > r0 and r.c0 < c1 and r.c1 > c0 for r in other), s.seed
+        # every home has the day zone's two essential rooms
+        assert len({r.type for r in zones[0]} & {"living_room", "kitchen"}) == 2
 
 
 def test_walls_have_thickness_and_rooms_connect_through_doorways(scenes):

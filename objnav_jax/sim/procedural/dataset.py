@@ -37,7 +37,7 @@ from objnav_jax.config import Config
 from objnav_jax.sim.episodes import write_episodes
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.scene import PASSAGE_RADIUS_M, Scene, cell_to_world, generate_scene, world_to_cell
-from objnav_jax.sim.procedural.scene_io import FORMAT_VERSION, save_scene
+from objnav_jax.sim.procedural.scene_io import FORMAT_VERSION, save_scene, scene_generator_version
 from objnav_jax.sim.types import Episode, ObjectGoal
 
 __all__ = ["ensure_dataset", "generate_dataset", "sample_episodes", "scene_id", "scene_seed"]
@@ -49,7 +49,7 @@ MIN_GEODESIC_M = 1.0
 MAX_GEODESIC_M = 30.0
 RATIO_THRESHOLD = 1.05
 _CANDIDATES = 4096  # start cells tried per episode
-GENERATOR_VERSION = 3  # bump when scenes or episodes change for the same seed
+GENERATOR_VERSION = 4  # bump when scenes or episodes change for the same seed
 
 
 def scene_id(seed: int, k: int) -> str:
@@ -168,7 +168,7 @@ def generate_dataset(cfg: Config, num_scenes: int, per_scene: int, seed: int, ou
         sid = scene_id(seed, k)
         path = scenes_dir / sid
         scene = generate_scene(scene_seed(seed, k))
-        save_scene(path, scene)  # always: a file left by an older generator must not survive
+        save_scene(path, scene, GENERATOR_VERSION)  # always: a file left by another generator must not survive
         rng = np.random.default_rng(np.random.SeedSequence([seed, k, 1]))
         episodes += sample_episodes(scene, sid, per_scene, cfg.sim.agent_radius_m, rng, id_offset=len(episodes),
                                     eye_height_m=cfg.sim.camera_height_m)
@@ -183,7 +183,9 @@ def ensure_dataset(cfg: Config) -> Path:
               f"{GENERATOR_VERSION}-{FORMAT_VERSION}")
     key = f"seed{d.seed}_k{d.num_scenes}_m{d.episodes_per_scene}_" + hashlib.sha1(params.encode()).hexdigest()[:8]
     out = Path("data/datasets/procedural") / key / "episodes.json.gz"
-    scenes_ok = all((Path(cfg.sim.scenes_dir) / scene_id(d.seed, k)).is_file() for k in range(d.num_scenes))
+    # a scene file another generator version wrote (e.g. another checkout's run) means regenerate
+    scenes_ok = all(scene_generator_version(Path(cfg.sim.scenes_dir) / scene_id(d.seed, k)) == GENERATOR_VERSION
+                    for k in range(d.num_scenes))
     if not (out.is_file() and scenes_ok):
         generate_dataset(cfg, d.num_scenes, d.episodes_per_scene, d.seed, out)
     return out

@@ -13,13 +13,15 @@ Grid <-> world (habitat frame, y up): cell (row, col) covers world
 ``z in [Z_MIN + row * CELL_M, ...)``; :func:`cell_to_world` and :func:`world_to_cell` are the
 only conversions. The floor is at y = 0.
 
-Homes: a rectangle of about 80..210 m^2 (sides up to 14.5 m) split recursively (BSP) into
-6..12 rooms, each split wall gets a 0.9 m doorway, so every room is reachable (generator
-version 3; version 2 had 40..150 m^2 and 4..9 rooms, small enough that nearest-frontier
-exploration found almost every target within habitat's 500 steps). Rooms get types (living room,
-kitchen, bedroom, bathroom, dining room, office, hallway) and furniture by type with
-co-occurrence (toilet + sink + bathtub, bed + nightstands + wardrobe, sofa + tv + coffee
-table, dining table + chairs, desk + chair + bookshelf, ...), plus low uncategorised clutter.
+Homes: a rectangle of about 80..210 m^2 (sides up to 14.5 m). One wall splits it into a day
+zone (living room, kitchen, dining room) and a night zone (bedrooms, bathrooms, office,
+hallway), as floor plans group rooms; each zone is split recursively (BSP) into its rooms, 6..12
+in all. Each split wall gets a 0.9 m doorway, so every room is reachable. Generator version 4;
+version 3 placed the room types at random over one BSP of the whole home, and version 2 had
+40..150 m^2 and 4..9 rooms, small enough that nearest-frontier exploration found almost every
+target within habitat's 500 steps. Rooms get furniture by type with co-occurrence (toilet +
+sink + bathtub, bed + nightstands + wardrobe, sofa + tv + coffee table, dining table + chairs,
+desk + chair + bookshelf, ...), plus low uncategorised clutter.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ __all__ = [
     "GRID_CELLS",
     "PASSAGE_RADIUS_M",
     "ROOM_TYPES",
+    "SOCIAL_ROOM_TYPES",
     "X_MIN",
     "Z_MIN",
     "Room",
@@ -198,24 +201,66 @@ def _split_rooms(rng: np.random.Generator, rect: tuple[int, int, int, int], n_ro
     return leaves, splits
 
 
-def _assign_types(rng: np.random.Generator, leaves) -> list[str]:
-    """Room types by size: the largest is the living room, the smallest a bathroom."""
-    n = len(leaves)
-    extra = ["bedroom", "dining_room", "office", "bathroom", "hallway"]
-    more = ["bedroom", "bathroom", "office", "hallway"]  # beyond the ninth room, repeats
+SOCIAL_ROOM_TYPES = ("living_room", "kitchen", "dining_room")  # the day zone; the rest is the night zone
+ROOM_WEIGHTS = {"living_room": 2.0, "bathroom": 0.6, "hallway": 0.8}  # expected floor share (others 1)
+ZONE_TRIES = 4
+
+
+def _room_types(rng: np.random.Generator, n: int) -> list[str]:
+    """``n`` room types: living room, kitchen, bedroom and bathroom, then the others in random
+    order; beyond the ninth room, bedrooms, bathrooms, offices and hallways repeat."""
     base = ["living_room", "kitchen", "bedroom", "bathroom"]
-    types = base + [str(t) for t in rng.permutation(extra)][: n - len(base)]
-    types += [more[int(k)] for k in rng.integers(len(more), size=max(n - len(types), 0))]
-    by_area = np.argsort([-(r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in leaves])
-    # largest: living room; smallest: bathroom; the rest shuffled
-    rest = [t for t in types if t not in ("living_room",)]
-    rest.remove("bathroom")
-    rng.shuffle(rest)
-    ordered = ["living_room"] + rest + ["bathroom"]
-    out = [""] * n
-    for rank, k in enumerate(by_area):
+    extra = [str(t) for t in rng.permutation(["bedroom", "dining_room", "office", "bathroom", "hallway"])]
+    more = ["bedroom", "bathroom", "office", "hallway"]
+    types = (base + extra)[:n]
+    return types + [more[int(k)] for k in rng.integers(len(more), size=max(n - len(types), 0))]
+
+
+def _types_by_area(rng: np.random.Generator, leaves, types: list[str]) -> list[str]:
+    """Give the zone's types to its leaves: a living room the largest, bathrooms the smallest,
+    the rest at random."""
+    first = [t for t in types if t == "living_room"]
+    last = [t for t in types if t == "bathroom"]
+    middle = [t for t in types if t not in ("living_room", "bathroom")]
+    rng.shuffle(middle)
+    ordered = first + middle + last
+    out = [""] * len(leaves)
+    for rank, k in enumerate(np.argsort([-(r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in leaves], kind="stable")):
         out[k] = ordered[rank]
     return out
+
+
+def _zoned_layout(rng: np.random.Generator, inner: tuple[int, int, int, int], n_rooms: int):
+    """Rooms of a home in two zones, as floor plans are drawn (day zone: living room, kitchen,
+    dining room; night zone: bedrooms, bathrooms, office, hallway): one wall across the longer
+    side splits the home into the zones by their expected floor share, then each zone is split
+    by BSP into its rooms (up to ZONE_TRIES zone walls are tried until both zones fit their
+    rooms; else the last types of a zone go). Returns (leaves, splits, types) as
+    :func:`_split_rooms` plus one type per leaf."""
+    types = _room_types(rng, n_rooms)
+    day = [t for t in types if t in SOCIAL_ROOM_TYPES]
+    night = [t for t in types if t not in SOCIAL_ROOM_TYPES]
+    r0, r1, c0, c1 = inner
+    axis = 0 if (r1 - r0) > (c1 - c0) or ((r1 - r0) == (c1 - c0) and rng.random() < 0.5) else 1
+    lo, hi = (r0, r1) if axis == 0 else (c0, c1)
+    share = sum(ROOM_WEIGHTS.get(t, 1.0) for t in day) / sum(ROOM_WEIGHTS.get(t, 1.0) for t in types)
+    day_first = rng.random() < 0.5  # which side the day zone is on
+    for _ in range(ZONE_TRIES):
+        frac = float(np.clip(share + rng.uniform(-0.05, 0.05), 0.25, 0.75))
+        line = lo + int(round((frac if day_first else 1.0 - frac) * (hi - lo - INNER_WALL_CELLS)))
+        spans = [(lo, line), (line + INNER_WALL_CELLS, hi)]
+        rects = [(a, b, c0, c1) if axis == 0 else (r0, r1, a, b) for a, b in spans]
+        if not day_first:
+            rects.reverse()
+        zones = [(_split_rooms(rng, rect, len(zt)), zt) for rect, zt in zip(rects, (day, night))]
+        if all(len(leaves) == len(zt) for (leaves, _), zt in zones):
+            break
+    leaves, splits, out_types = [], [(0, line, c0, c1) if axis == 0 else (1, line, r0, r1)], []
+    for (zone_leaves, zone_splits), zone_types in zones:
+        leaves += zone_leaves
+        splits += zone_splits
+        out_types += _types_by_area(rng, zone_leaves, zone_types[: len(zone_leaves)])
+    return leaves, splits, out_types
 
 
 # ----------------------------------------------------------------------------- furniture
@@ -470,8 +515,7 @@ def generate_scene(seed: int) -> Scene:
     r0 = (n - d_c) // 2 + int(rng.integers(-4, 5))
     c0 = (n - w_c) // 2 + int(rng.integers(-4, 5))
     inner = (r0 + OUTER_WALL_CELLS, r0 + d_c - OUTER_WALL_CELLS, c0 + OUTER_WALL_CELLS, c0 + w_c - OUTER_WALL_CELLS)
-    leaves, splits = _split_rooms(rng, inner, n_rooms)
-    types = _assign_types(rng, leaves)
+    leaves, splits, types = _zoned_layout(rng, inner, n_rooms)
     rooms = tuple(Room(i, types[i], *leaf) for i, leaf in enumerate(leaves))
     for room in rooms:
         w = INNER_WALL_CELLS

@@ -19,17 +19,19 @@ import numpy as np
 from objnav_jax.sim.procedural.scene import GRID_CELLS, Room, Scene, SceneObject
 from objnav_jax.sim.types import EpisodeError
 
-__all__ = ["FORMAT_VERSION", "load_scene", "save_scene"]
+__all__ = ["FORMAT_VERSION", "load_scene", "save_scene", "scene_generator_version"]
 
 FORMAT_VERSION = 1
 _ARRAYS = {"height": np.float32, "category": np.int32, "instance": np.int32, "room": np.int32}
 
 
-def save_scene(path: str | Path, scene: Scene) -> Path:
-    """Write ``scene`` to ``path`` (atomically: a temporary sibling, then ``os.replace``)."""
+def save_scene(path: str | Path, scene: Scene, generator_version: int | None = None) -> Path:
+    """Write ``scene`` to ``path`` (atomically: a temporary sibling, then ``os.replace``);
+    ``generator_version``: the procedural generator that made it (see dataset.GENERATOR_VERSION)."""
     path = Path(path)
     meta = {
         "format_version": FORMAT_VERSION,
+        "generator_version": generator_version,
         "seed": scene.seed,
         "rooms": [asdict(r) for r in scene.rooms],
         "objects": [asdict(o) for o in scene.objects],
@@ -44,6 +46,15 @@ def save_scene(path: str | Path, scene: Scene) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def scene_generator_version(path: str | Path) -> int | None:
+    """The generator version stamped in a scene file; None if missing, unreadable or unstamped."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return json.loads(str(data["meta"])).get("generator_version")
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError):
+        return None
 
 
 def load_scene(path: str | Path) -> Scene:
