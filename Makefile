@@ -34,7 +34,8 @@ $(VENV)/.installed-dev: $(VENV)/.installed
 install: $(VENV)/.installed
 install-dev: $(VENV)/.installed-dev
 
-demo: $(VENV)/.installed
+demo: $(VENV)/.installed  # a fresh run each time: runs/demo is the demo's own folder, replaced
+	rm -rf runs/demo
 	$(PY) -m objnav_jax eval --config configs/demo.yaml --out runs/demo
 
 test: $(VENV)/.installed-dev
