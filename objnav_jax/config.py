@@ -116,7 +116,7 @@ class AgentConfig:
     stuck_steps: int = _rng(1, 10000, default=12)  # no progress for k steps -> reselect
     stop_distance_m: float = _rng(0.0, 5.0, default=0.8)  # stop when target within this (map metres)
     caption_frames: int = _rng(1, 32, default=5)  # frames per caption (paper: five)
-    planner_dilation_m: float = _rng(0.0, 2.0, default=0.18)  # obstacle dilation for FMM
+    planner_dilation_m: float = _rng(0.0, 2.0, default=0.2)  # obstacle dilation for FMM (whole cells, floored)
     seed: int = _rng(0, 2**31 - 1, default=0)  # random selector / noisy detection
     # value selector: score = value / max value - w * distance / max distance (0: VLFM's pure value)
     value_distance_weight: float = _rng(0.0, 100.0, default=0.0)

@@ -33,7 +33,7 @@ agent:
   stuck_steps: 12
   stop_distance_m: 0.8      # metres (map) from the agent to the nearest mapped target cell
   caption_frames: 5         # paper: five frames per caption
-  planner_dilation_m: 0.18  # metres, the agent radius
+  planner_dilation_m: 0.2   # metres: 4 cells, the agent radius (0.18 m) rounded up to whole 5 cm cells
   seed: 0
 detection:
   mode: gt                  # gt | noisy | detector (scripts/table1.py has the noisy values)
