@@ -21,6 +21,8 @@ from objnav_jax.errors import UserError
 from objnav_jax.eval.compare import paired_difference
 from objnav_jax.eval.results import read_records
 
+LEVEL = 0.95
+
 
 def _records(run_dir: str) -> list[dict]:
     path = Path(run_dir) / "episodes.jsonl"
@@ -38,11 +40,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         base = _records(args.baseline)
-        out = {"baseline": args.baseline, "level": 0.95, "resamples": args.resamples, "runs": {}}
+        out = {"baseline": args.baseline, "level": LEVEL, "resamples": args.resamples, "runs": {}}
         for run in args.runs:
             records = _records(run)
             out["runs"][run] = {
-                metric: paired_difference(records, base, metric, args.resamples)._asdict()
+                metric: paired_difference(records, base, metric, args.resamples, LEVEL)._asdict()
                 for metric in ("success", "spl")
             }
     except UserError as err:

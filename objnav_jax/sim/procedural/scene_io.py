@@ -23,6 +23,7 @@ __all__ = ["FORMAT_VERSION", "load_scene", "save_scene", "scene_generator_versio
 
 FORMAT_VERSION = 1
 _ARRAYS = {"height": np.float32, "category": np.int32, "instance": np.int32, "room": np.int32}
+_READ_ERRORS = (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError)  # a missing or bad file
 
 
 def save_scene(path: str | Path, scene: Scene, generator_version: int | None = None) -> Path:
@@ -53,7 +54,7 @@ def scene_generator_version(path: str | Path) -> int | None:
     try:
         with np.load(path, allow_pickle=False) as data:
             return json.loads(str(data["meta"])).get("generator_version")
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError):
+    except _READ_ERRORS:
         return None
 
 
@@ -66,7 +67,7 @@ def load_scene(path: str | Path) -> Scene:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: np.asarray(data[k]) for k in _ARRAYS}
             meta = json.loads(str(data["meta"]))
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as err:
+    except _READ_ERRORS as err:
         raise EpisodeError(f"{path}: not a readable scene file ({type(err).__name__})") from None
     for k, dtype in _ARRAYS.items():
         a = arrays[k]
