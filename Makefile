@@ -2,6 +2,10 @@
 #   make demo   - evaluate the best offline method on the built-in simulator
 #   make test   - run the whole test suite
 # Both create .venv in the repo root when it is absent.
+# Optional, for the habitat backend:
+#   make install-habitat HABITAT_WHEEL=path/to/habitat_sim-*.whl
+#               - install a habitat-sim wheel into .venv (build one with scripts/build_habitat_sim.sh)
+#                 and check that habitat_sim imports
 #
 # torch: TORCH_SPEC pins the CPU build that installs without a multi-GB CUDA download.
 # With a GPU:  make demo TORCH_SPEC='torch==2.13.0 --index-url https://download.pytorch.org/whl/cu128'
@@ -18,7 +22,7 @@ export TOKENIZERS_PARALLELISM := false
 OMP_NUM_THREADS ?= 1
 export OMP_NUM_THREADS
 
-.PHONY: demo test install install-dev bench table clean
+.PHONY: demo test install install-dev install-habitat bench table clean
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -33,6 +37,13 @@ $(VENV)/.installed-dev: $(VENV)/.installed
 
 install: $(VENV)/.installed
 install-dev: $(VENV)/.installed-dev
+
+HABITAT_WHEEL ?=
+install-habitat: $(VENV)/.installed
+	@test -n "$(HABITAT_WHEEL)" || { echo "install-habitat: set HABITAT_WHEEL=path/to/habitat_sim-*.whl (build one with scripts/build_habitat_sim.sh)" >&2; exit 2; }
+	@test -f "$(HABITAT_WHEEL)" || { echo "install-habitat: HABITAT_WHEEL=$(HABITAT_WHEEL) is not a file" >&2; exit 2; }
+	$(PIP) install -q "$(HABITAT_WHEEL)"
+	$(PY) -c "import habitat_sim; print('habitat-sim', habitat_sim.__version__, 'imports')"
 
 demo: $(VENV)/.installed  # a fresh run each time: runs/demo is the demo's own folder, replaced
 	rm -rf runs/demo
