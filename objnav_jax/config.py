@@ -71,7 +71,13 @@ class SimConfig:
     num_envs: int = _rng(1, 4096, default=16)  # environments stepped as one batch
     scenes_dir: str = "data/scenes/procedural"  # procedural scene files, or habitat scene root
     scene_dataset_config: str = ""  # habitat-sim *.scene_dataset_config.json (habitat only)
-    gpu_device_id: int = _rng(-1, 64, default=0)  # habitat-sim renderer GPU
+    gpu_device_id: int = _rng(-1, 64, default=0)  # habitat-sim renderer GPU; -1 (EGL device 0) where none
+    # habitat-sim navmesh voxel height (m; NavMeshSettings.cell_height, 0.2 by default): the
+    # navmesh, and so the agent, stands up to one voxel above the floor
+    navmesh_cell_height_m: float = _rng(0.01, 1.0, default=0.2)
+    # habitat-sim navmesh voxel size (m; NavMeshSettings.cell_size, 0.05 by default): the
+    # navmesh keeps ceil(agent_radius / cell) cells from obstacles (0.2 m at 0.05 for 0.18)
+    navmesh_cell_size_m: float = _rng(0.005, 1.0, default=0.05)
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ from objnav_jax.sim.habitat.semantics import (
     parse_hssd_lexicon,
     parse_mp3d_house,
 )
-from objnav_jax.sim.habitat.settings import habitat_settings, resolve_scene_path
+from objnav_jax.sim.habitat.settings import habitat_settings, renderer_device_id, resolve_scene_path
 from objnav_jax.sim.types import (
     ACTION_MOVE_FORWARD,
     ACTION_TURN_LEFT,
@@ -87,7 +87,8 @@ def test_settings_match_objectnav_hm3d_yaml() -> None:
     assert cfg.sim.max_steps == ref["environment"]["max_episode_steps"]
     assert cfg.eval.success_distance_m == HABITAT_LAB_DEFAULTS["success_distance"]
     assert s.allow_sliding is ref["simulator"]["habitat_sim_v0"]["allow_sliding"] is False
-    assert s.gpu_device_id == ref["simulator"]["habitat_sim_v0"]["gpu_device_id"]
+    assert cfg.sim.gpu_device_id == ref["simulator"]["habitat_sim_v0"]["gpu_device_id"]
+    assert s.gpu_device_id == renderer_device_id(cfg.sim.gpu_device_id)  # -1 where no NVIDIA GPU
     assert (s.agent_height, s.agent_radius) == (agent["height"], agent["radius"])
     assert (s.navmesh.agent_radius, s.navmesh.agent_height) == (agent["radius"], agent["height"])
     assert (s.navmesh.agent_max_climb, s.navmesh.agent_max_slope) == (

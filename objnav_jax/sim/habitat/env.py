@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -27,9 +28,12 @@ from objnav_jax.sim.habitat.convert import (
     convert_semantic,
     distance_to_footprints,
     episode_pose,
+    quat_rotate,
 )
 from objnav_jax.sim.habitat.semantics import category_lookup
-from objnav_jax.sim.habitat.settings import HabitatSettings, habitat_settings, resolve_scene_path
+from objnav_jax.sim.habitat.settings import HabitatSettings, habitat_settings
+from objnav_jax.sim.habitat.stepping import no_sliding_step
+from objnav_jax.sim.scene_paths import locate_scene
 from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation, StepResult
 
 if TYPE_CHECKING:
@@ -62,8 +66,10 @@ class HabitatEnv:
 
     def __init__(self, cfg: Config, num_envs: int) -> None:
         self._hs = require_habitat_sim()
+        import magnum
         from habitat_sim.utils import common as hs_common  # quat_from_coeffs / quat_to_coeffs
 
+        self._mn = magnum
         self._quat = hs_common
         self._settings: HabitatSettings = habitat_settings(cfg)
         self._floor_gap_m = float(cfg.dataset.floor_height_m)
@@ -91,6 +97,8 @@ class HabitatEnv:
         nav.agent_max_climb = s.navmesh.agent_max_climb
         nav.agent_max_slope = s.navmesh.agent_max_slope
         nav.include_static_objects = s.navmesh.include_static_objects
+        nav.cell_height = s.navmesh.cell_height
+        nav.cell_size = s.navmesh.cell_size
         sim_cfg.navmesh_settings = nav
         agent_cfg = hs.agent.AgentConfiguration()
         agent_cfg.height = s.agent_height
@@ -101,9 +109,9 @@ class HabitatEnv:
             spec.uuid = sensor.uuid
             spec.sensor_type = getattr(hs.SensorType, sensor.sensor_type)
             spec.sensor_subtype = getattr(hs.SensorSubType, sensor.sensor_subtype)
-            spec.resolution = list(sensor.resolution)
-            spec.position = list(sensor.position)
-            spec.hfov = sensor.hfov_deg
+            spec.resolution = self._mn.Vector2i(*sensor.resolution)
+            spec.position = self._mn.Vector3(*sensor.position)  # a list is refused (pybind11 wants Vector3)
+            spec.hfov = self._mn.Deg(sensor.hfov_deg)
             specs.append(spec)
         agent_cfg.sensor_specifications = specs
         agent_cfg.action_space = {
@@ -112,30 +120,21 @@ class HabitatEnv:
         return hs.Configuration(sim_cfg, [agent_cfg])
 
     def _load_scene(self, slot: _Slot, scene_id: str) -> None:
-        path = resolve_scene_path(scene_id, self._settings.scenes_dir)
+        path = locate_scene(scene_id, self._settings.scenes_dir, self._settings.dataset_path)
         if os.path.splitext(path)[1] and not os.path.isfile(path):  # a file, not a dataset handle
             raise EpisodeError(f"{path}: scene file not found (episode scene_id {scene_id!r}, sim.scenes_dir)")
         conf = self._configuration(path)
         try:
             if slot.sim is None:
                 slot.sim = self._hs.Simulator(conf)
-            else:
-                slot.sim.close(destroy=False)
+            else:  # as habitat-lab: the same Simulator, another scene (shaders stay compiled)
                 slot.sim.reconfigure(conf)
         except (RuntimeError, AssertionError, ValueError) as err:  # what habitat-sim raises on bad scenes
             raise EpisodeError(f"{path}: habitat-sim cannot load the scene ({type(err).__name__}: {err})") from None
+        # (re)configuring resets the agent's step filter to habitat-sim's no-sliding one (stepping.py)
+        slot.sim.get_agent(0).controls.move_filter_fn = partial(self._filter_step, slot.sim.pathfinder)
         slot.scene = scene_id
-        pairs, boxes = [], {}
-        scene = slot.sim.semantic_scene
-        for obj in scene.objects or ():
-            if obj is None or obj.category is None:
-                continue
-            pairs.append((int(obj.semantic_id), obj.category.name()))
-            boxes[str(obj.semantic_id)] = (np.asarray(obj.aabb.center, np.float64), np.asarray(obj.aabb.sizes, np.float64) / 2)
-        if not pairs:
-            pairs = [(int(c.index()), c.name()) for c in scene.categories or () if c is not None]
-        slot.lookup = category_lookup(pairs)
-        slot.boxes = boxes
+        slot.lookup, slot.boxes = _semantic_tables(slot.sim.semantic_scene)
 
     # ------------------------------------------------------------------ BatchedEnv
 
@@ -239,13 +238,21 @@ class HabitatEnv:
         return out
 
     def close(self) -> None:
-        for slot in self._slots:
+        """Close every simulator, the newest first: simulators in one process share one GL
+        context, and closing an older one while a newer one lives aborts the process."""
+        for slot in reversed(self._slots):
             if slot.sim is not None:
                 slot.sim.close()
                 slot.sim = None
             slot.scene = slot.episode = None
+            slot.path = None
+            slot.obs = {}
 
     # ------------------------------------------------------------------ helpers
+
+    def _filter_step(self, pathfinder: Any, start: Any, end: Any) -> Any:
+        """The agent's move filter: stepping.no_sliding_step as the magnum Vector3 habitat-sim wants."""
+        return self._mn.Vector3(*no_sliding_step(pathfinder, start, end))
 
     @staticmethod
     def _position(slot: _Slot) -> np.ndarray:
@@ -254,3 +261,31 @@ class HabitatEnv:
     def _rotation(self, slot: _Slot) -> np.ndarray:
         q = slot.sim.get_agent(0).get_state().rotation
         return np.asarray(self._quat.quat_to_coeffs(q), dtype=np.float64)
+
+
+def _semantic_tables(scene: Any) -> tuple[np.ndarray, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """(semantic id -> category lookup, semantic id -> (centre, half size) world boxes) of a
+    ``habitat_sim`` semantic scene; an empty table when the scene has no annotations
+    (``sim.semantic_scene`` is None, or has no objects and no categories)."""
+    if scene is None:
+        return category_lookup(()), {}
+    pairs, boxes = [], {}
+    for obj in scene.objects or ():
+        if obj is None or obj.category is None:
+            continue
+        pairs.append((int(obj.semantic_id), obj.category.name()))
+        boxes[str(obj.semantic_id)] = _box(obj.obb)
+    if not pairs:
+        pairs = [(int(c.index()), c.name()) for c in scene.categories or () if c is not None]
+    return category_lookup(pairs), boxes
+
+
+def _box(obb: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, half size) float64 [3] of the world axis-aligned box around an object's
+    oriented box (``|R| @ half_extents``). Not ``obj.aabb`` nor ``obb.to_aabb()``: in
+    habitat-sim 0.3.3 both always contain the world origin (a sofa over x 4.4..6.35 m of an
+    exported home had aabb x 0..6.35), while the oriented box itself is right."""
+    q = np.asarray(obb.rotation, np.float64)  # [x, y, z, w] (a magnum Vector4)
+    rotation = np.stack([quat_rotate(q, e) for e in np.eye(3)], axis=1)  # columns: rotated axes
+    half = np.abs(rotation) @ np.asarray(obb.half_extents, np.float64)
+    return np.asarray(obb.center, np.float64), half

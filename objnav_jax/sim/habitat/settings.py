@@ -20,11 +20,13 @@ Mirrors what habitat-lab's ``HabitatSim.create_sim_config`` builds for
 
 from __future__ import annotations
 
-import os
+import glob
+import logging
 from dataclasses import dataclass
 from typing import Literal
 
 from objnav_jax.config import Config
+from objnav_jax.sim.scene_paths import resolve_scene_path, root_scene_dataset_config
 from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_TURN_LEFT, ACTION_TURN_RIGHT
 
 __all__ = [
@@ -33,10 +35,11 @@ __all__ = [
     "NavMeshSetting",
     "SensorSetting",
     "habitat_settings",
+    "renderer_device_id",
     "resolve_scene_path",
 ]
 
-DEFAULT_SCENE_PATH_PREFIX = "data/scene_datasets/"  # habitat-lab's pointnav_dataset constant
+_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,8 @@ class NavMeshSetting:
     agent_height: float  # metres
     agent_max_climb: float = 0.2  # metres (habitat-lab AgentConfig.max_climb)
     agent_max_slope: float = 45.0  # degrees (habitat-lab AgentConfig.max_slope)
+    cell_height: float = 0.2  # metres (habitat-sim's default)
+    cell_size: float = 0.05  # metres (habitat-sim's default)
     include_static_objects: bool = True
 
 
@@ -87,6 +92,7 @@ class HabitatSettings:
     min_depth_m: float
     max_depth_m: float
     scenes_dir: str
+    dataset_path: str  # the episode file: its dataset root is the second place to look for scenes
 
 
 def habitat_settings(cfg: Config) -> HabitatSettings:
@@ -104,26 +110,29 @@ def habitat_settings(cfg: Config) -> HabitatSettings:
         ActionSetting(ACTION_TURN_RIGHT, "turn_right", float(s.turn_angle_deg)),
     )
     return HabitatSettings(
-        scene_dataset_config_file=s.scene_dataset_config or "default",
-        gpu_device_id=int(s.gpu_device_id),
+        scene_dataset_config_file=s.scene_dataset_config or root_scene_dataset_config(cfg.dataset.path) or "default",
+        gpu_device_id=renderer_device_id(int(s.gpu_device_id)),
         allow_sliding=False,
         enable_physics=False,
         agent_height=float(s.agent_height_m),
         agent_radius=float(s.agent_radius_m),
         sensors=sensors,
         actions=actions,
-        navmesh=NavMeshSetting(agent_radius=float(s.agent_radius_m), agent_height=float(s.agent_height_m)),
+        navmesh=NavMeshSetting(agent_radius=float(s.agent_radius_m), agent_height=float(s.agent_height_m),
+                               cell_height=float(s.navmesh_cell_height_m), cell_size=float(s.navmesh_cell_size_m)),
         min_depth_m=float(s.min_depth_m),
         max_depth_m=float(s.max_depth_m),
         scenes_dir=s.scenes_dir,
+        dataset_path=cfg.dataset.path,
     )
 
 
-def resolve_scene_path(scene_id: str, scenes_dir: str) -> str:
-    """habitat-lab's rule (``ObjectNavDatasetV1.from_json`` with ``scenes_dir``): drop a
-    leading ``data/scene_datasets/`` from the episode's ``scene_id`` and join the rest to
-    ``scenes_dir``. An absolute ``scene_id`` or an empty ``scenes_dir`` is kept as is."""
-    if os.path.isabs(scene_id) or not scenes_dir:
-        return scene_id
-    scene_id = scene_id.removeprefix(DEFAULT_SCENE_PATH_PREFIX)
-    return os.path.join(scenes_dir, scene_id)
+def renderer_device_id(requested: int, device_nodes: str = "/dev/nvidia[0-9]*") -> int:
+    """The ``gpu_device_id`` to give habitat-sim: ``requested``, or -1 (the first EGL device,
+    e.g. Mesa's llvmpipe) when no NVIDIA device node exists. habitat-sim ends the process
+    (an exit, not an exception) when asked for a CUDA device that is not there, so a CPU-only
+    machine must never pass it 0."""
+    if requested >= 0 and not glob.glob(device_nodes):
+        _log.warning("sim.gpu_device_id=%d but no NVIDIA GPU here: rendering on EGL device 0 (-1)", requested)
+        return -1
+    return requested
