@@ -1,4 +1,4 @@
-"""Command line: ``objnav-jax {eval,episodes} ...`` (also ``python -m objnav_jax``).
+"""Command line: ``objnav-jax {eval,episodes,export-habitat} ...`` (also ``python -m objnav_jax``).
 
 Every user error (bad config, episode file, missing scene, missing simulator) ends with a
 one-line message on stderr and exit code 2; results already written are kept.
@@ -46,6 +46,13 @@ def _build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--per-scene", type=int, required=True, help="episodes per scene M")
     ep.add_argument("--seed", type=int, default=0, help="scene and episode seed")
     ep.add_argument("--out", required=True, help="output path, *.json.gz")
+
+    ex = sub.add_parser("export-habitat", help="write built-in homes as a Habitat scene dataset with episodes")
+    _add_config_args(ex)
+    ex.add_argument("--scenes", type=int, required=True, help="number of homes K")
+    ex.add_argument("--per-scene", type=int, required=True, help="episodes per home M")
+    ex.add_argument("--seed", type=int, default=0, help="scene and episode seed (as for `episodes`)")
+    ex.add_argument("--out", required=True, help="output folder DIR (episodes in DIR/objectnav/val/val.json.gz)")
     return parser
 
 
@@ -90,6 +97,13 @@ def _run(args: argparse.Namespace) -> int:
 
         path = generate_dataset(cfg, args.scenes, args.per_scene, args.seed, Path(args.out))
         print(f"wrote {path}")
+        return 0
+    if args.command == "export-habitat":
+        cfg = load_config(args.config, overrides)
+        from objnav_jax.sim.habitat.export import export_habitat_dataset
+
+        path = export_habitat_dataset(cfg, args.scenes, args.per_scene, args.seed, Path(args.out))
+        print(f"wrote {path} (run it with --config configs/habitat_procedural.yaml --set dataset.path={path})")
         return 0
     raise AssertionError(args.command)
 

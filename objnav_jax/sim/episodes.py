@@ -47,6 +47,7 @@ __all__ = [
     "is_multi_floor",
     "read_episodes",
     "write_episodes",
+    "write_split",
 ]
 
 _IDENTITY_QUAT = (0.0, 0.0, 0.0, 1.0)
@@ -291,6 +292,12 @@ def write_episodes(path: str | Path, episodes: Sequence[Episode]) -> Path:
         "category_to_scene_annotation_category_id": dict(ids),
         "goals_by_category": {k: [_goal_json(g) for g in goals] for k, goals in by_key.items()},
     }
+    _write_json_gz(path, data)
+    return path
+
+
+def _write_json_gz(path: Path, data: dict) -> None:
+    """``data`` as gzipped JSON at ``path``: a temporary sibling, fsynced, then ``os.replace``."""
     payload = json.dumps(data, separators=(",", ":")).encode("utf-8")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -304,6 +311,23 @@ def write_episodes(path: str | Path, episodes: Sequence[Episode]) -> Path:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_split(path: str | Path, episodes: Sequence[Episode]) -> Path:
+    """Write ``episodes`` as habitat-lab's split layout: ``path`` (``*.json.gz``) with an empty
+    episode list and the category tables, and one ``content/<scene>.json.gz`` per scene
+    (``<scene>``: the scene file's name up to its first dot, as habitat-lab names them).
+    :func:`read_episodes` reads it back in content-file order. Returns ``path``."""
+    path = Path(path)
+    by_scene: dict[str, list[Episode]] = {}
+    for ep in episodes:
+        by_scene.setdefault(os.path.basename(ep.scene_id).split(".")[0], []).append(ep)
+    for name, eps in by_scene.items():
+        write_episodes(path.parent / "content" / f"{name}.json.gz", eps)
+    ids = _category_ids(episodes)
+    header = {"episodes": [], "category_to_task_category_id": ids,
+              "category_to_scene_annotation_category_id": dict(ids)}
+    _write_json_gz(path, header)
     return path
 
 

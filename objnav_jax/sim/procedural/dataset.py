@@ -40,7 +40,8 @@ from objnav_jax.sim.procedural.scene import PASSAGE_RADIUS_M, Scene, cell_to_wor
 from objnav_jax.sim.procedural.scene_io import FORMAT_VERSION, save_scene, scene_generator_version
 from objnav_jax.sim.types import Episode, ObjectGoal
 
-__all__ = ["ensure_dataset", "generate_dataset", "sample_episodes", "scene_id", "scene_seed"]
+__all__ = ["GENERATOR_VERSION", "ensure_dataset", "generate_dataset", "sample_episodes", "scene_id", "scene_seed",
+           "scene_with_episodes"]
 
 VIEW_POINT_DIST_M = 1.0
 VIEW_POINT_STRIDE = 2  # cells
@@ -166,13 +167,20 @@ def generate_dataset(cfg: Config, num_scenes: int, per_scene: int, seed: int, ou
     episodes: list[Episode] = []
     for k in range(num_scenes):
         sid = scene_id(seed, k)
-        path = scenes_dir / sid
-        scene = generate_scene(scene_seed(seed, k))
-        save_scene(path, scene, GENERATOR_VERSION)  # always: a file left by another generator must not survive
-        rng = np.random.default_rng(np.random.SeedSequence([seed, k, 1]))
-        episodes += sample_episodes(scene, sid, per_scene, cfg.sim.agent_radius_m, rng, id_offset=len(episodes),
-                                    eye_height_m=cfg.sim.camera_height_m)
+        scene, found = scene_with_episodes(cfg, seed, k, per_scene, sid, id_offset=len(episodes))
+        save_scene(scenes_dir / sid, scene, GENERATOR_VERSION)  # always: a file left by another generator must not survive
+        episodes += found
     return write_episodes(Path(out), episodes)
+
+
+def scene_with_episodes(cfg: Config, seed: int, k: int, per_scene: int, sid: str,
+                        id_offset: int = 0) -> tuple[Scene, list[Episode]]:
+    """Scene ``k`` of ``seed`` and its ``per_scene`` episodes, which name it ``sid``
+    (deterministic in ``seed`` and ``k``; episode ids count from ``id_offset``)."""
+    scene = generate_scene(scene_seed(seed, k))
+    rng = np.random.default_rng(np.random.SeedSequence([seed, k, 1]))
+    return scene, sample_episodes(scene, sid, per_scene, cfg.sim.agent_radius_m, rng, id_offset=id_offset,
+                                  eye_height_m=cfg.sim.camera_height_m)
 
 
 def ensure_dataset(cfg: Config) -> Path:

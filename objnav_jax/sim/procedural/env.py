@@ -2,7 +2,8 @@
 
 B slots share one jit-compiled step (dynamics + rendering of all three images, vmapped over
 slots). Each slot holds its scene's lookup tables on the device; scenes are read from
-``cfg.sim.scenes_dir / episode.scene_id`` (scene_io) and cached. Ground truth for metrics
+``cfg.sim.scenes_dir / episode.scene_id`` (scene_io; for a dataset that ``export-habitat``
+wrote, the ``.npz`` beside the scene's ``.glb``, see :func:`procedural_scene_file`) and cached. Ground truth for metrics
 (geodesic field from the goal's view points, skfmm at the agent radius) is computed at reset
 and cached per (scene, category, goals).
 """
@@ -26,9 +27,10 @@ from objnav_jax.sim.procedural.dynamics import AgentState, DynamicsSpec, step_ag
 from objnav_jax.sim.procedural.render import Records, RenderSpec, Views, column_records, pack_scene, shade_pixels
 from objnav_jax.sim.procedural.scene import GRID_CELLS, Scene, SceneObject, world_to_cell
 from objnav_jax.sim.procedural.scene_io import load_scene
+from objnav_jax.sim.scene_paths import locate_scene
 from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation, StepResult
 
-__all__ = ["ProceduralEnv", "SlotTruth", "render_spec", "dynamics_spec", "yaw_from_quaternion", "yaw_quaternion"]
+__all__ = ["ProceduralEnv", "SlotTruth", "procedural_scene_file", "render_spec", "dynamics_spec", "yaw_from_quaternion", "yaw_quaternion"]
 
 _CACHE_SIZE = 256  # scenes and distance fields kept in memory
 
@@ -41,6 +43,14 @@ class SlotTruth:
     scene: Scene
     distance_field: np.ndarray
     goal_objects: tuple[SceneObject, ...]
+
+
+def procedural_scene_file(scene_id: str, cfg: Config) -> Path:
+    """The scene file of ``scene_id``: under ``sim.scenes_dir`` or the dataset root
+    (sim.scene_paths); a scene id naming another file (an exported ``.glb``) means the
+    ``.npz`` of the same name beside it."""
+    path = Path(locate_scene(scene_id, cfg.sim.scenes_dir, cfg.dataset.path))
+    return path if path.suffix == ".npz" else path.with_suffix(".npz")
 
 
 def render_spec(cfg: Config) -> RenderSpec:
@@ -140,7 +150,7 @@ class ProceduralEnv:
 
     def _scene(self, scene_id: str):
         if scene_id not in self._scenes:
-            scene = load_scene(Path(self._cfg.sim.scenes_dir) / scene_id)
+            scene = load_scene(procedural_scene_file(scene_id, self._cfg))
             trav = gt.traversible(scene, self._cfg.sim.agent_radius_m)
             self._scenes[scene_id] = (scene, pack_scene(scene), gt.obstacles(scene).reshape(-1), trav)
             if len(self._scenes) > _CACHE_SIZE:

@@ -34,7 +34,20 @@ import numpy as np
 from objnav_jax.categories import CATEGORY_COLORS
 from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, ROOM_TYPES, X_MIN, Z_MIN, Scene
 
-__all__ = ["MAX_RECORDS", "Records", "RenderSpec", "Views", "column_records", "pack_scene", "render_view", "shade_pixels"]
+__all__ = [
+    "CEILING_RGB",
+    "CLASS_RGB",
+    "FLOOR_RGB",
+    "MAX_RECORDS",
+    "Records",
+    "RenderSpec",
+    "Views",
+    "cell_colours",
+    "column_records",
+    "pack_scene",
+    "render_view",
+    "shade_pixels",
+]
 
 MAX_RECORDS = 5  # visible surfaces kept per image column (beyond: the farthest one is kept);
 # apartments need at most 5 (measured over 100k random columns: 0.006% need 5)
@@ -110,16 +123,24 @@ class Records(NamedTuple):
     rgb: jax.Array
 
 
+def cell_colours(scene: Scene) -> np.ndarray:
+    """int32 [N, M] colour class of every cell (an index into ``CLASS_RGB``): its category,
+    else the wall colour of its room type, clutter, or outside. Shading aside, a column's
+    sides and top have this colour (``sim.habitat.scene_mesh`` paints the exported mesh so)."""
+    h_cm = np.rint(scene.height * 100).astype(np.int32)
+    type_of_room = np.array([ROOM_TYPES.index(r.type) for r in scene.rooms] + [0], dtype=np.int32)
+    cls = len(CATEGORY_COLORS) + type_of_room[scene.room]  # walls; room -1 -> padding entry
+    cls = np.where((scene.category == 0) & (h_cm > 0) & (h_cm < round(CEILING_M * 100)), _CLUTTER_CLASS, cls)
+    cls = np.where(scene.category > 0, scene.category, cls)
+    return np.where(scene.room < 0, _OUTSIDE_CLASS, cls).astype(np.int32)
+
+
 def pack_scene(scene: Scene) -> np.ndarray:
     """int32 [N * M] packed cells (row-major): category, instance, colour class, height in cm."""
     h_cm = np.rint(scene.height * 100).astype(np.int32)
     if h_cm.max() >= 1 << 9 or scene.instance.max() >= 1 << 10:
         raise ValueError("scene heights must be below 5.12 m and instance ids below 1024")
-    type_of_room = np.array([ROOM_TYPES.index(r.type) for r in scene.rooms] + [0], dtype=np.int32)
-    cls = len(CATEGORY_COLORS) + type_of_room[scene.room]  # walls; room -1 -> padding entry
-    cls = np.where((scene.category == 0) & (h_cm > 0) & (h_cm < round(CEILING_M * 100)), _CLUTTER_CLASS, cls)
-    cls = np.where(scene.category > 0, scene.category, cls)
-    cls = np.where(scene.room < 0, _OUTSIDE_CLASS, cls)
+    cls = cell_colours(scene)
     packed = scene.category | (scene.instance << _INST_SHIFT) | (cls << _CLASS_SHIFT) | (h_cm << _H_SHIFT)
     return packed.astype(np.int32).reshape(-1)
 
