@@ -308,6 +308,10 @@ def parse_config(raw: Any, where: str = "<config>") -> Config:
 
 
 def _parse_override_value(text: str) -> Any:
+    """A ``--set`` value as a YAML scalar; ``key=`` (nothing after ``=``) is the empty string,
+    not YAML's null."""
+    if not text.strip():
+        return ""
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError:

@@ -116,3 +116,11 @@ def test_cli_exits_2_with_one_line_and_no_traceback(tmp_path: Path, text: str, n
     assert len(lines) == 1 and needle in lines[0]
     assert "Traceback" not in proc.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_empty_override_sets_the_empty_string() -> None:
+    """``--set sim.scene_dataset_config=`` is "" (habitat-sim's "default"), not null (was: "expected str, got None")."""
+    cfg = load_config(REPO / "configs" / "hm3d.yaml", ["sim.scene_dataset_config="])
+    assert cfg.sim.scene_dataset_config == ""
+    with pytest.raises(ConfigError, match="sim.width"):
+        load_config(None, ["sim.width="])  # an int key still refuses it, naming the key
