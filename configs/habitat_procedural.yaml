@@ -21,11 +21,11 @@ sim:
   scenes_dir: ""        # empty: scene ids are relative to the dataset root
   scene_dataset_config: ""   # empty: the dataset root's *.scene_dataset_config.json
   gpu_device_id: 0      # falls back to -1 (EGL device 0, e.g. llvmpipe) where no NVIDIA GPU exists
-  # the navmesh of the exported homes at 1 cm x 5 cm voxels: it keeps exactly the 0.18 m agent
-  # radius from obstacles (habitat-sim's 5 cm cells round it up to 0.2 m) and stands at most
-  # 5 cm above the floor (20 cm cells lift the agent, and its camera, up to 0.2 m)
+  # the navmesh of the exported homes at 1 cm voxels: it keeps exactly the 0.18 m agent radius
+  # from obstacles (habitat-sim's 5 cm cells round it up to 0.2 m) and stands 1 cm above the
+  # floor (its 20 cm cells lift the agent, and its camera, by 0.2 m after the first step)
   navmesh_cell_size_m: 0.01
-  navmesh_cell_height_m: 0.05
+  navmesh_cell_height_m: 0.01
 dataset:
   path: ""              # set to DIR/objectnav/val/val.json.gz
 map:
