@@ -1,12 +1,13 @@
 """The BatchedEnv contract that every backend passes (docs/CONTRACTS.md, sim/types.py).
 
-Runs on the built-in procedural simulator always, and on habitat-sim when it is importable
-and the HM3D v2 val data of configs/hm3d.yaml is present (skipped with the reason otherwise).
+Runs on the built-in procedural simulator, and on the real habitat-sim over the same home
+exported as a Habitat scene (``export-habitat``, configs/habitat_procedural.yaml). The habitat
+half skips only where habitat-sim cannot be imported; CI installs it and fails such a skip
+(tests/conftest.py, OBJNAV_REQUIRE_HABITAT).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -40,12 +41,13 @@ def _procedural(tmp: Path) -> tuple[Config, list[Episode]]:
 
 
 def _habitat(tmp: Path) -> tuple[Config, list[Episode]]:
-    if importlib.util.find_spec("habitat_sim") is None:
-        pytest.skip("habitat-sim is not importable (conda install habitat-sim withbullet headless -c conda-forge -c aihabitat)")
-    cfg = load_config(REPO / "configs" / "hm3d.yaml", SMALL)
-    if not (REPO / cfg.dataset.path).is_file():
-        pytest.skip(f"HM3D ObjectNav data not found at {cfg.dataset.path} (docs/habitat.md)")
-    return cfg, read_episodes(REPO / cfg.dataset.path)[: NUM_ENVS + 1]
+    pytest.importorskip("habitat_sim", reason="habitat-sim is not importable (make install-habitat HABITAT_WHEEL=...)")
+    from objnav_jax.sim.habitat.export import export_habitat_dataset
+
+    base = load_config(REPO / "configs" / "procedural.yaml")
+    path = export_habitat_dataset(base, 1, NUM_ENVS + 1, 7, tmp / "homes", progress=False)
+    cfg = load_config(REPO / "configs" / "habitat_procedural.yaml", [*SMALL, f"dataset.path={path}"])
+    return cfg, read_episodes(path)
 
 
 @pytest.fixture(scope="module", params=["procedural", "habitat"])
@@ -110,7 +112,10 @@ def test_turns_rotate_in_place(backend) -> None:
     result = env.step(np.array([ACTION_TURN_LEFT, ACTION_TURN_RIGHT], np.int32))
     turn = math.radians(cfg.sim.turn_angle_deg)
     np.testing.assert_allclose(_wrap(result.observation.pose[:, 2] - [turn, -turn]), 0.0, atol=1e-4)
-    np.testing.assert_allclose(env.agent_positions(), before, atol=1e-4)
+    after = env.agent_positions()
+    np.testing.assert_allclose(after[:, [0, 2]], before[:, [0, 2]], atol=1e-4)
+    # habitat-sim puts the agent on the navmesh at its first action: up to one voxel above the floor
+    np.testing.assert_allclose(after[:, 1], before[:, 1], atol=cfg.sim.navmesh_cell_height_m + 1e-4)
     assert result.collided.dtype == np.bool_ and not result.collided.any()
 
 
