@@ -20,16 +20,16 @@ import pytest
 
 pytest.importorskip("habitat_sim", reason="habitat-sim is not importable (make install-habitat HABITAT_WHEEL=...)")
 
-from objnav_jax.config import load_config  # noqa: E402
-from objnav_jax.sim import make_env  # noqa: E402
-from objnav_jax.sim.episodes import read_episodes, write_split  # noqa: E402
-from objnav_jax.sim.habitat.export import export_habitat_dataset, write_home  # noqa: E402
-from objnav_jax.sim.habitat.gltf import srgb_to_linear, write_glb  # noqa: E402
-from objnav_jax.sim.habitat.scene_mesh import scene_mesh  # noqa: E402
-from objnav_jax.sim.habitat.settings import renderer_device_id  # noqa: E402
-from objnav_jax.sim.procedural.env import yaw_from_quaternion, yaw_quaternion  # noqa: E402
-from objnav_jax.sim.procedural.scene_io import load_scene  # noqa: E402
-from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_TURN_LEFT  # noqa: E402
+from objnav_jax.config import load_config
+from objnav_jax.sim import make_env
+from objnav_jax.sim.episodes import read_episodes, write_split
+from objnav_jax.sim.habitat.export import export_habitat_dataset, write_home
+from objnav_jax.sim.habitat.gltf import srgb_to_linear, write_glb
+from objnav_jax.sim.habitat.scene_mesh import scene_mesh
+from objnav_jax.sim.habitat.settings import renderer_device_id
+from objnav_jax.sim.procedural.env import yaw_from_quaternion, yaw_quaternion
+from objnav_jax.sim.procedural.scene_io import load_scene
+from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_TURN_LEFT
 
 REPO = Path(__file__).resolve().parents[2]
 SMALL = ["sim.width=64", "sim.height=48", "sim.num_envs=1"]

@@ -59,8 +59,7 @@ def _rgb_bytes(packed: np.ndarray) -> np.ndarray:
 def _runs(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Maximal runs of equal values along axis 1 of int64 [R, L] ``key``, ignoring -1:
     (row, start, end) int arrays, the run covering ``key[row, start:end]``."""
-    r, n = key.shape
-    pad = np.full((r, 1), -1, np.int64)
+    pad = np.full((key.shape[0], 1), -1, np.int64)
     k = np.concatenate([pad, key, pad], axis=1)
     start = (k[:, 1:-1] != -1) & (k[:, 1:-1] != k[:, :-2])
     end = (k[:, 1:-1] != -1) & (k[:, 1:-1] != k[:, 2:])
@@ -96,8 +95,8 @@ class _Quads:
         ccw = np.einsum("qi,qi->q", np.cross(p1 - p0, p2 - p0), normals) > 0
         tri = np.where(ccw[:, None], np.array([0, 1, 2, 0, 2, 3]), np.array([0, 2, 1, 0, 3, 2]))
         indices = (tri + 4 * np.arange(q)[:, None]).astype(np.uint32).reshape(-1)
-        per_vertex = lambda parts: np.repeat(np.concatenate(parts), 4, axis=0)  # noqa: E731
-        return SceneMesh(corners.reshape(-1, 3), per_vertex(self.render), per_vertex(self.semantic), indices)
+        render, semantic = (np.repeat(np.concatenate(c), 4, axis=0) for c in (self.render, self.semantic))
+        return SceneMesh(corners.reshape(-1, 3), render, semantic, indices)
 
 
 def _horizontal(quads: _Quads, mask: np.ndarray, y: np.ndarray, render: np.ndarray, semantic: np.ndarray,
