@@ -48,7 +48,7 @@ def _cfg(episodes: Path, *extra: str):
 
 def _run_child(code: str, timeout: int = 240) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=REPO, capture_output=True, text=True,
-                          timeout=timeout)
+                          timeout=timeout, check=False)
 
 
 def test_scene_without_semantic_annotations_loads(tmp_path, homes) -> None:
