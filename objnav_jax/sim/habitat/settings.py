@@ -40,6 +40,7 @@ __all__ = [
 ]
 
 _log = logging.getLogger(__name__)
+_WARNED: set[int] = set()  # gpu_device_id values already warned about (once per process)
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,8 @@ def renderer_device_id(requested: int, device_nodes: str = "/dev/nvidia[0-9]*") 
     (an exit, not an exception) when asked for a CUDA device that is not there, so a CPU-only
     machine must never pass it 0."""
     if requested >= 0 and not glob.glob(device_nodes):
-        _log.warning("sim.gpu_device_id=%d but no NVIDIA GPU here: rendering on EGL device 0 (-1)", requested)
+        if requested not in _WARNED:
+            _WARNED.add(requested)
+            _log.warning("sim.gpu_device_id=%d but no NVIDIA GPU here: rendering on EGL device 0 (-1)", requested)
         return -1
     return requested
