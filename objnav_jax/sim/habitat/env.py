@@ -4,11 +4,16 @@ Follows habitat-lab's ``HabitatSim`` (``habitat/sims/habitat_simulator/habitat_s
 and ObjectNav task: settings from ``settings.habitat_settings``; a slot reconfigures its
 simulator only when the scene changes; the agent is placed with ``set_state`` at the
 episode's start; STOP does not step the simulator (habitat-lab's StopAction); a collision is
-``observations["collided"]`` of ``Simulator.step`` (habitat-lab's ``previous_step_collided``);
-the distance to goal is ``pathfinder.find_path(MultiGoalShortestPath)`` from the agent to all
+``observations["collided"]`` of ``Simulator.step`` (habitat-lab's ``previous_step_collided``),
+the move itself filtered by ``stepping.no_sliding_step`` (habitat-sim's own no-sliding filter
+traps an agent on a wall edge in the build CI uses); the distance to goal is ``pathfinder.find_path(MultiGoalShortestPath)`` from the agent to all
 view points (DistanceToGoal, ``distance_to: VIEW_POINTS``); the semantic sensor's ids map to
 our categories through ``semantic_scene`` (objects' ``semantic_id`` and ``category.name()``,
-or, for HSSD-style scenes without objects, the categories' ``index()`` and ``name()``).
+or, for HSSD-style scenes without objects, the categories' ``index()`` and ``name()``;
+a scene without annotations maps everything to 0).
+
+Simulators of one process share one GL context: ``close`` closes them newest first, and two
+``HabitatEnv`` in one process must be closed newest first too (else habitat-sim aborts).
 """
 
 from __future__ import annotations
