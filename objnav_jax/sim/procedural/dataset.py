@@ -50,7 +50,7 @@ MIN_GEODESIC_M = 1.0
 MAX_GEODESIC_M = 30.0
 RATIO_THRESHOLD = 1.05
 _CANDIDATES = 4096  # start cells tried per episode
-GENERATOR_VERSION = 4  # bump when scenes or episodes change for the same seed
+GENERATOR_VERSION = 5  # bump when scenes or episodes change for the same seed (5: geodesics on 1.25 cm)
 
 
 def scene_id(seed: int, k: int) -> str:
@@ -115,7 +115,7 @@ def sample_episodes(scene: Scene, sid: str, count: int, radius_m: float, rng: np
         category = present[int(rng.integers(len(present)))]
         if category not in cache:
             goals = _goals(scene, trav, category, rng, eye_height_m)
-            field = gt.geodesic_field(trav, _view_point_cells(goals)) if goals else None
+            field = gt.geodesic_field(gt.obstacles(scene), radius_m, _view_point_cells(goals)) if goals else None
             cache[category] = (goals, field)
         goals, field = cache[category]
         start = _sample_start(goals, field, free, rng) if goals else None

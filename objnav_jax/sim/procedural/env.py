@@ -158,14 +158,14 @@ class ProceduralEnv:
         self._scenes.move_to_end(scene_id)
         return self._scenes[scene_id]
 
-    def _field(self, ep: Episode, trav: np.ndarray) -> np.ndarray:
+    def _field(self, ep: Episode, scene: Scene) -> np.ndarray:
         key = (ep.scene_id, ep.object_category, hash(ep.goals))
         if key not in self._fields:
             pts = np.array([p for g in ep.goals for p in g.view_points], dtype=np.float64).reshape(-1, 3)
             row, col = world_to_cell(pts[:, 0], pts[:, 2])
             cells = np.stack([row, col], axis=1).astype(np.int64)
             ok = np.all((cells >= 0) & (cells < GRID_CELLS), axis=1)
-            self._fields[key] = gt.geodesic_field(trav, cells[ok])
+            self._fields[key] = gt.geodesic_field(gt.obstacles(scene), self._cfg.sim.agent_radius_m, cells[ok])
             if len(self._fields) > _CACHE_SIZE:
                 self._fields.popitem(last=False)
         return self._fields[key]
@@ -206,7 +206,7 @@ class ProceduralEnv:
             x[slot], z[slot], yaw[slot] = sx, sz, yaw_from_quaternion(ep.start_rotation)
             self._start[slot] = (sx, sz, yaw[slot])
             self._active[slot] = True
-            self._truth[slot] = SlotTruth(scene, self._field(ep, trav), self._goal_objects(ep, scene))
+            self._truth[slot] = SlotTruth(scene, self._field(ep, scene), self._goal_objects(ep, scene))
         self._upload_scenes()
         self._state = AgentState(*(jnp.asarray(a, jnp.float32) for a in (x, z, yaw)))
         self._obs = None

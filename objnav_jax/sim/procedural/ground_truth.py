@@ -1,7 +1,7 @@
 """Ground truth for metrics and episode sampling: navigability and geodesic distances.
 
-Independent of the agent's planner: the geodesic field is scikit-fmm's fast marching on the
-scene grid, restricted to cells where the agent disc fits. All arrays are [N, M] over the
+Independent of the agent's planner: the geodesic field is scikit-fmm's fast marching on a
+grid four times finer than the scene's, restricted to where the agent disc fits. All arrays are [N, M] over the
 scene grid (objnav_jax.sim.procedural.scene frames); distances are metres.
 """
 
@@ -14,6 +14,7 @@ from scipy import ndimage
 from objnav_jax.sim.procedural.scene import CELL_M, Scene, SceneObject, disc_mask, world_to_cell
 
 __all__ = [
+    "GEODESIC_UPSAMPLE",
     "OBSTACLE_MIN_M",
     "geodesic_field",
     "lookup_distance",
@@ -25,6 +26,7 @@ __all__ = [
 ]
 
 OBSTACLE_MIN_M = 0.05  # columns taller than this block the agent (metres)
+GEODESIC_UPSAMPLE = 4  # the geodesic field is computed on 1.25 cm cells (see geodesic_field)
 
 
 def obstacles(scene: Scene) -> np.ndarray:
@@ -90,24 +92,45 @@ def view_point_cells(scene: Scene, trav: np.ndarray, obj: SceneObject, max_dist_
     return cells
 
 
-def geodesic_field(trav: np.ndarray, goal_cells: np.ndarray) -> np.ndarray:
-    """float32 [N, M] geodesic metres from the nearest goal cell (int [P, 2] (row, col)) over
-    traversible cells, by fast marching; inf on cells that are blocked or unreachable."""
-    out = np.full(trav.shape, np.inf, dtype=np.float32)
-    goal = np.zeros(trav.shape, dtype=bool)
+def geodesic_field(obstacle: np.ndarray, radius_m: float, goal_cells: np.ndarray,
+                   upsample: int = GEODESIC_UPSAMPLE) -> np.ndarray:
+    """float32 [N, M] geodesic metres from the nearest goal cell (int [P, 2] (row, col)) at
+    every cell centre, for an agent disc of ``radius_m`` among the ``obstacle`` cells (bool
+    [N, M]); inf where no path exists.
+
+    Fast marching on a grid ``upsample`` times finer than the scene's: each fine cell whose
+    centre keeps ``radius_m`` from every obstacle square is free, the goal is the fine cells
+    around each goal cell's centre, and a cell centre reads the least of its four fine
+    neighbours plus the distance to them. At the scene's own 5 cm the disc-at-cell-centre rule
+    closes gaps under about 0.45 m that a 0.36 m agent passes, and paths come out 2-12 % longer
+    than habitat-sim's navmesh paths on the same homes (docs/habitat.md); at 1.25 cm they agree
+    within 1 %.
+    """
+    k = int(upsample)
+    n, m = obstacle.shape
+    out = np.full((n, m), np.inf, dtype=np.float32)
+    cell = CELL_M / k
+    fine_obstacle = np.kron(obstacle, np.ones((k, k), dtype=bool))
+    # distance from each fine centre to the nearest obstacle fine centre, less half a fine cell:
+    # the distance to the obstacle squares within cell / 2
+    clearance = ndimage.distance_transform_edt(~fine_obstacle) * cell - cell / 2
+    free = clearance >= radius_m
+    goal = np.zeros_like(free)
     if len(goal_cells):
-        goal[goal_cells[:, 0], goal_cells[:, 1]] = True
-    goal &= trav
+        r, c = goal_cells[:, 0] * k + k // 2, goal_cells[:, 1] * k + k // 2  # the fine cell below-right of the centre
+        for dr in (-1, 0):
+            for dc in (-1, 0):
+                goal[r + dr, c + dc] = True
+    goal &= free
     if not goal.any():
         return out
-    phi = np.ma.MaskedArray(np.where(goal, 0.0, 1.0), mask=~trav)
-    dist = skfmm.distance(phi, dx=CELL_M)
-    reach = ~np.ma.getmaskarray(dist)
-    # fast marching only reaches the cells connected to a goal; the rest stay inf
-    labels, _ = ndimage.label(trav)
-    connected = np.isin(labels, np.unique(labels[goal]))
-    keep = reach & connected
-    out[keep] = np.asarray(dist.data, dtype=np.float32)[keep]
+    phi = np.ma.MaskedArray(np.where(goal, 0.0, 1.0), mask=~free)
+    dist = np.ma.filled(skfmm.distance(phi, dx=cell), np.inf)
+    labels, _ = ndimage.label(free)  # fast marching leaves unconnected cells unmasked: drop them
+    dist = np.where(np.isin(labels, np.unique(labels[goal])), dist, np.inf)
+    # a cell centre is the shared corner of four fine cells, each cell * sqrt(2) / 2 away
+    corners = dist.reshape(n, k, m, k)[:, k // 2 - 1:k // 2 + 1, :, k // 2 - 1:k // 2 + 1]
+    out[:] = corners.min(axis=(1, 3)) + cell * np.sqrt(0.5)
     return out
 
 
