@@ -10,7 +10,8 @@ Frames and units
   ``x = gps[0]``, ``y = -gps[1]``, ``theta = compass`` in habitat-lab's terms.
 * Depth is the z-depth (along the optical axis) in metres, clipped to
   ``[sim.min_depth_m, sim.max_depth_m]`` as habitat-lab's depth sensor does with
-  ``normalize_depth: false``; a pixel at ``max_depth_m`` saw nothing nearer.
+  ``normalize_depth: false``; a pixel at ``max_depth_m`` saw nothing nearer, and a pixel at
+  0 has no reading (habitat-sim saw no surface there: a hole in the mesh).
 """
 
 from __future__ import annotations
@@ -81,7 +82,7 @@ class Observation(NamedTuple):
     """A batch of observations, host numpy arrays (B environments).
 
     rgb       uint8   [B, H, W, 3]
-    depth     float32 [B, H, W]   z-depth in metres, clipped to [min_depth_m, max_depth_m]
+    depth     float32 [B, H, W]   z-depth in metres, clipped to [min_depth_m, max_depth_m]; 0: no reading
     semantic  int32   [B, H, W]   category id (objnav_jax.categories, 0 = no object)
     instance  int32   [B, H, W]   object instance id (0 = no object)
     pose      float32 [B, 3]      (x, y, theta) in the episode frame (metres, radians)

@@ -86,7 +86,8 @@ def test_observation_shapes_dtypes_and_ranges(backend) -> None:
     assert obs.semantic.shape == (NUM_ENVS, h, w) and obs.semantic.dtype == np.int32
     assert obs.instance.shape == (NUM_ENVS, h, w) and obs.instance.dtype == np.int32
     assert obs.pose.shape == (NUM_ENVS, 3) and obs.pose.dtype == np.float32
-    assert obs.depth.min() >= cfg.sim.min_depth_m and obs.depth.max() <= cfg.sim.max_depth_m
+    read = obs.depth[obs.depth != 0]  # 0: no reading (a hole in a habitat mesh)
+    assert read.min() >= cfg.sim.min_depth_m and obs.depth.max() <= cfg.sim.max_depth_m
     assert obs.semantic.min() >= 0 and obs.semantic.max() <= NUM_CATEGORIES
     assert obs.instance.min() >= 0
     assert np.ptp(obs.depth) > 0  # the scene is rendered, not a constant image

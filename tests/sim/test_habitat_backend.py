@@ -243,9 +243,9 @@ def test_observation_conversion() -> None:
     rgba = np.arange(2 * 3 * 4, dtype=np.uint8).reshape(2, 3, 4)
     rgb = convert_rgb(rgba)
     assert rgb.shape == (2, 3, 3) and rgb.dtype == np.uint8 and (rgb == rgba[:, :, :3]).all()
-    depth = convert_depth(np.array([[[0.1], [2.0], [9.0]]], np.float32), 0.5, 5.0)
-    assert depth.shape == (1, 3) and depth.dtype == np.float32
-    assert depth.tolist() == [[0.5, 2.0, 5.0]]
+    depth = convert_depth(np.array([[[0.1], [2.0], [9.0], [0.0]]], np.float32), 0.5, 5.0)
+    assert depth.shape == (1, 4) and depth.dtype == np.float32
+    assert depth.tolist() == [[0.5, 2.0, 5.0, 0.0]]  # 0: habitat-sim saw no surface, no reading
     ids = np.array([[0, 2, 3], [12, 99, 4]], dtype=np.uint32)
     lookup = category_lookup(parse_hm3d_semantic_txt(HM3D_SEMANTIC_TXT, "s"))
     cat, inst = convert_semantic(ids[..., None], lookup)

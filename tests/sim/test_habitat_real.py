@@ -217,3 +217,19 @@ def test_reset_places_the_agent_with_the_episode_yaw(homes) -> None:
             assert abs((got - want + math.pi) % (2 * math.pi) - math.pi) < 1e-4
     finally:
         env.close()
+
+
+def test_exported_homes_render_without_holes(homes) -> None:
+    """Was: merged quads met at T-junctions whose sub-pixel cracks rendered depth 0 (14 of 240
+    views of four homes had such pixels, each a false obstacle 0.5 m ahead after habitat-lab's
+    clipping); quads now overlap by 1 mm."""
+    env = make_env(_cfg(homes, "sim.width=160", "sim.height=120"), 1)
+    try:
+        holes = 0
+        for ep in read_episodes(homes):
+            for k in range(12):
+                env.reset_slots([0], [replace(ep, start_rotation=tuple(yaw_quaternion(k * math.pi / 6)))])
+                holes += int((np.asarray(env._slots[0].obs["depth"]) <= 0).sum())
+        assert holes == 0
+    finally:
+        env.close()

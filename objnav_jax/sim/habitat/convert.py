@@ -3,7 +3,8 @@
 * RGB: habitat-sim's ``COLOR`` sensor gives uint8 [H, W, 4] (RGBA); the alpha channel is
   dropped (habitat-lab's ``HabitatSimRGBSensor``).
 * Depth: float32 [H, W] or [H, W, 1] z-depth in metres, clipped to
-  ``[min_depth, max_depth]`` (``HabitatSimDepthSensor`` with ``normalize_depth: false``).
+  ``[min_depth, max_depth]`` (``HabitatSimDepthSensor`` with ``normalize_depth: false``),
+  except where no surface was seen (0 stays 0: no reading).
 * Semantic: uint32/int [H, W] (or [H, W, 1]) semantic ids; the instance channel keeps them
   (as int32), the category channel maps them through a lookup table from
   ``semantics.category_lookup`` (ids past its end are 0).
@@ -37,13 +38,17 @@ def convert_rgb(rgba: np.ndarray) -> np.ndarray:
 
 
 def convert_depth(depth: np.ndarray, min_depth_m: float, max_depth_m: float) -> np.ndarray:
-    """float32 [H, W] metres clipped to [min_depth_m, max_depth_m], from [H, W] or [H, W, 1]."""
+    """float32 [H, W] metres clipped to [min_depth_m, max_depth_m], from [H, W] or [H, W, 1];
+    0 where habitat-sim saw no surface (it renders 0 through holes in a mesh). habitat-lab
+    clips those to min_depth_m too, which puts an obstacle half a metre in front of the agent;
+    here they stay 0, which map fusion ignores (as SemExp and L3MVN ignore zero depth)."""
     depth = np.asarray(depth, dtype=np.float32)
     if depth.ndim == 3 and depth.shape[2] == 1:
         depth = depth[:, :, 0]
     if depth.ndim != 2:
         raise ValueError(f"depth: expected [H, W] or [H, W, 1], got shape {depth.shape}")
-    return np.clip(depth, np.float32(min_depth_m), np.float32(max_depth_m))
+    clipped = np.clip(depth, np.float32(min_depth_m), np.float32(max_depth_m))
+    return np.where(depth > 0, clipped, np.float32(0.0))
 
 
 def convert_semantic(semantic: np.ndarray, lookup: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

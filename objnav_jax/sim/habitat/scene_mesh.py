@@ -9,6 +9,9 @@ ceiling. The mesh has exactly the visible surfaces of those columns:
 * a vertical face on every cell edge where the two columns differ in height, from the lower
   column's height to the higher one's, facing the lower cell.
 
+Each quad reaches ``OVERLAP_M`` (1 mm) past its edges, so that neighbouring quads overlap and
+the mesh has no cracks where merged runs meet (T-junctions).
+
 Nothing is under a column, so the navmesh that habitat-sim computes from this mesh has no
 islands inside furniture. Every face belongs to one cell (the higher one for a vertical
 face) and is painted with that cell's colour: ``render_rgb`` is the built-in renderer's
@@ -27,7 +30,9 @@ import numpy as np
 from objnav_jax.sim.procedural.render import CEILING_RGB, CLASS_RGB, FLOOR_RGB, cell_colours
 from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, X_MIN, Z_MIN, Scene
 
-__all__ = ["SceneMesh", "instance_colour", "scene_mesh"]
+__all__ = ["OVERLAP_M", "SceneMesh", "instance_colour", "scene_mesh"]
+
+OVERLAP_M = 0.001  # how far each quad reaches past its edges (metres)
 
 
 class SceneMesh(NamedTuple):
@@ -89,6 +94,11 @@ class _Quads:
 
     def mesh(self) -> SceneMesh:
         corners = np.concatenate(self.corners)  # [Q, 4, 3]
+        # every quad grows by OVERLAP_M beyond its edges, in its plane: merged runs meet at
+        # T-junctions, where rasterisation leaves sub-pixel cracks through which the camera
+        # saw nothing (depth 0) or the room behind a wall
+        centre = corners.mean(axis=1, keepdims=True)
+        corners = corners + np.sign(np.round(corners - centre, 6)) * np.float32(OVERLAP_M)
         normals = np.concatenate(self.normals)
         q = len(corners)
         p0, p1, p2 = corners[:, 0], corners[:, 1], corners[:, 2]
