@@ -503,8 +503,9 @@ def part_agent(ep_file: Path, work: Path, selectors: Sequence[str]) -> dict[str,
     ok = True
     for sel in selectors:
         (sh, rh), (sb, rb) = results[(sel, "habitat")], results[(sel, "builtin")]
-        sr_diff = 100.0 * (float(sh["success_rate"]) - float(sb["success_rate"]))
-        spl_diff = float(sh["spl"]) - float(sb["spl"])
+        # rounded: 0.95 - 1.0 is 5.000000000000004 points in floating point, not over 5
+        sr_diff = round(100.0 * (float(sh["success_rate"]) - float(sb["success_rate"])), 9)
+        spl_diff = round(float(sh["spl"]) - float(sb["spl"]), 9)
         differ = [{"episode_id": k, "habitat": _brief(rh[k]), "builtin": _brief(rb[k])}
                   for k in sorted(set(rh) & set(rb), key=lambda k: (len(k), k))
                   if bool(rh[k]["success"]) != bool(rb[k]["success"])]
