@@ -21,7 +21,7 @@ from objnav_jax.sim import make_env
 from objnav_jax.sim.episodes import read_episodes
 from objnav_jax.sim.habitat.export import export_habitat_dataset
 from objnav_jax.sim.habitat.gltf import read_glb_json, srgb_to_linear, write_glb
-from objnav_jax.sim.habitat.scene_mesh import OVERLAP_M, instance_colour, scene_mesh
+from objnav_jax.sim.habitat.scene_mesh import OVERLAP_M, grow_quads, instance_colour, scene_mesh
 from objnav_jax.sim.habitat.semantics import category_for_name, parse_hm3d_semantic_txt
 from objnav_jax.sim.procedural.dataset import scene_with_episodes
 from objnav_jax.sim.procedural.env import procedural_scene_file
@@ -386,18 +386,16 @@ def test_horizontal_rays_hit_the_first_taller_column(scene_and_mesh):
 
 
 def test_mesh_areas_match_the_grid(scene_and_mesh):
-    """Every quad reaches exactly OVERLAP_M past whole cells; without that margin, the up-facing area per height equals that height's cells (no overlap), down-facing area the cells under the ceiling, vertical area the height steps between 4-neighbours."""
+    """grow_quads moves every quad exactly OVERLAP_M past whole cells; the mesh itself: up-facing area per height equals that height's cells (no overlap), down-facing area the cells under the ceiling, vertical area the height steps between 4-neighbours."""
     scene, mesh = scene_and_mesh
-    quads = mesh.positions.astype(np.float64).reshape(-1, 4, 3)  # 4 vertices per quad, in order
-    lo, hi = quads.min(axis=1), quads.max(axis=1)
+    grown = grow_quads(mesh.positions).astype(np.float64).reshape(-1, 4, 3)
+    lo, hi = grown.min(axis=1), grown.max(axis=1)
     flat_axis = np.argmin(hi - lo, axis=1)
     for axis in (0, 2):  # x and z extents: whole cells plus the margin on both sides
         inplane = flat_axis != axis
         cells = (hi[inplane, axis] - lo[inplane, axis] - 2 * OVERLAP_M) / CELL_M
         np.testing.assert_allclose(cells, np.rint(cells), atol=1e-3)
-    centre = quads.mean(axis=1, keepdims=True)
-    inner = quads - np.sign(np.round(quads - centre, 6)) * OVERLAP_M  # the quads without the margin
-    tri = inner.reshape(-1, 3)[mesh.indices.astype(np.int64).reshape(-1, 3)]
+    tri = _triangles(mesh)
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     area = np.linalg.norm(cross, axis=1) / 2
     n = cross / (2 * area[:, None])
@@ -522,7 +520,7 @@ def test_exported_meshes_as_magnum_reads_them(exported):
         name = glb.name[: -len(".glb")]
         mesh = scene_mesh(scene)
         pos, col, idx, _ = _read_with_magnum(glb)
-        np.testing.assert_array_equal(pos, mesh.positions)
+        np.testing.assert_array_equal(pos, grow_quads(mesh.positions))  # the render mesh: quads grown by 1 mm
         np.testing.assert_array_equal(idx, mesh.indices.astype(np.int64))
         np.testing.assert_array_equal(np.rint(col * 255).astype(np.uint8), mesh.render_rgb)
         np.testing.assert_allclose(col * 255, np.rint(col * 255), atol=1e-3)

@@ -52,19 +52,32 @@ def _run_child(code: str, timeout: int = 240) -> subprocess.CompletedProcess:
 
 
 def test_scene_without_semantic_annotations_loads(tmp_path, homes) -> None:
-    """Was: AttributeError ('NoneType' has no 'objects') when sim.semantic_scene is None."""
+    """Was: AttributeError ('NoneType' has no 'objects') when the scene has no semantic
+    annotations. A home exported without its semantic files loads, renders, and labels nothing."""
     home = load_scene(next(homes.parents[2].glob("scenes/*/*.npz")))
-    mesh = scene_mesh(home)
-    glb = write_glb(tmp_path / "bare.glb", mesh.positions, mesh.render_rgb / 255.0, mesh.indices)
-    ep = replace(read_episodes(homes)[0], scene_id=str(glb))
-    cfg = load_config(REPO / "configs" / "habitat_procedural.yaml", SMALL)  # no dataset config: "default"
-    env = make_env(cfg, 1)
+    folder = tmp_path / "bare" / "scenes" / "bare"
+    write_home(folder, "bare", home)
+    for name in ("bare.semantic.glb", "bare.semantic.txt"):
+        (folder / name).unlink()
+    stage = json.loads((folder / "bare.stage_config.json").read_text())
+    for key in ("semantic_asset", "semantic_descriptor_filename"):
+        del stage[key]
+    (folder / "bare.stage_config.json").write_text(json.dumps(stage))
+    (tmp_path / "bare" / "bare.scene_dataset_config.json").write_text(
+        json.dumps({"stages": {"paths": {".json": ["scenes/*/*.stage_config.json"]}}}))
+    ep = replace(read_episodes(homes)[0], scene_id="scenes/bare/bare.glb")
+    path = write_split(tmp_path / "bare" / "objectnav" / "val" / "val.json.gz", [ep])
+    env = make_env(_cfg(path), 1)
     try:
-        env.reset_slots([0], [ep])
+        env.reset_slots([0], read_episodes(path))
         obs = env.observe()
-        assert env._slots[0].sim.semantic_scene is None or not env._slots[0].sim.semantic_scene.objects
-        assert not obs.semantic.any() and np.ptp(obs.depth) > 0
-        assert np.isinf(env.distances_to_objects()).all() or (env.distances_to_objects() >= 0).all()
+        scene = env._slots[0].sim.semantic_scene
+        assert scene is None or not [o for o in scene.objects if o is not None and o.semantic_id > 0]
+        assert not obs.semantic.any() and not obs.instance.any()
+        assert np.ptp(obs.depth) > 1.0 and (obs.depth > 0).all()
+        start = np.asarray(ep.start_position)
+        to_centres = min(math.hypot(g.position[0] - start[0], g.position[2] - start[2]) for g in ep.goals)
+        assert env.distances_to_objects()[0] == pytest.approx(to_centres, abs=1e-3)  # no boxes: the goals' positions
     finally:
         env.close()
 

@@ -9,8 +9,11 @@ ceiling. The mesh has exactly the visible surfaces of those columns:
 * a vertical face on every cell edge where the two columns differ in height, from the lower
   column's height to the higher one's, facing the lower cell.
 
-Each quad reaches ``OVERLAP_M`` (1 mm) past its edges, so that neighbouring quads overlap and
-the mesh has no cracks where merged runs meet (T-junctions).
+Merged runs meet at T-junctions, where rasterisation leaves sub-pixel cracks (habitat-sim
+rendered depth 0 through them, or the room behind a wall): :func:`grow_quads` moves every
+quad's edges ``OVERLAP_M`` (1 mm) outwards so that neighbours overlap; the exporter does so for
+the render mesh. The semantic mesh keeps the exact quads, whose shared corners habitat-sim
+needs to join an object's faces into one box.
 
 Nothing is under a column, so the navmesh that habitat-sim computes from this mesh has no
 islands inside furniture. Every face belongs to one cell (the higher one for a vertical
@@ -30,7 +33,7 @@ import numpy as np
 from objnav_jax.sim.procedural.render import CEILING_RGB, CLASS_RGB, FLOOR_RGB, cell_colours
 from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, X_MIN, Z_MIN, Scene
 
-__all__ = ["OVERLAP_M", "SceneMesh", "instance_colour", "scene_mesh"]
+__all__ = ["OVERLAP_M", "SceneMesh", "grow_quads", "instance_colour", "scene_mesh"]
 
 OVERLAP_M = 0.001  # how far each quad reaches past its edges (metres)
 
@@ -94,11 +97,6 @@ class _Quads:
 
     def mesh(self) -> SceneMesh:
         corners = np.concatenate(self.corners)  # [Q, 4, 3]
-        # every quad grows by OVERLAP_M beyond its edges, in its plane: merged runs meet at
-        # T-junctions, where rasterisation leaves sub-pixel cracks through which the camera
-        # saw nothing (depth 0) or the room behind a wall
-        centre = corners.mean(axis=1, keepdims=True)
-        corners = corners + np.sign(np.round(corners - centre, 6)) * np.float32(OVERLAP_M)
         normals = np.concatenate(self.normals)
         q = len(corners)
         p0, p1, p2 = corners[:, 0], corners[:, 1], corners[:, 2]
@@ -153,6 +151,14 @@ def _vertical(quads: _Quads, h: np.ndarray, render: np.ndarray, semantic: np.nda
                                 np.stack([x, y1, z1], 1), np.stack([x, y1, z0], 1)], axis=1)
             normal = (float(sign), 0.0, 0.0)
         quads.add(corners, normal, _rgb_bytes(render[src]), _rgb_bytes(semantic[src]))
+
+
+def grow_quads(positions: np.ndarray, margin_m: float = OVERLAP_M) -> np.ndarray:
+    """float32 [V, 3]: the quads of ``positions`` (4 vertices per axis-aligned quad, as
+    :func:`scene_mesh` returns them) with every edge moved ``margin_m`` outwards in the quad's plane."""
+    quads = np.asarray(positions, np.float32).reshape(-1, 4, 3)
+    centre = quads.mean(axis=1, keepdims=True)
+    return (quads + np.sign(np.round(quads - centre, 6)) * np.float32(margin_m)).reshape(-1, 3)
 
 
 def scene_mesh(scene: Scene) -> SceneMesh:
