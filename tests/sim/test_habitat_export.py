@@ -21,7 +21,7 @@ from objnav_jax.sim import make_env
 from objnav_jax.sim.episodes import read_episodes
 from objnav_jax.sim.habitat.export import export_habitat_dataset
 from objnav_jax.sim.habitat.gltf import read_glb_json, srgb_to_linear, write_glb
-from objnav_jax.sim.habitat.scene_mesh import OVERLAP_M, grow_quads, instance_colour, scene_mesh
+from objnav_jax.sim.habitat.scene_mesh import OVERLAP_M, grow_quads, instance_colour, linked_indices, scene_mesh
 from objnav_jax.sim.habitat.semantics import category_for_name, parse_hm3d_semantic_txt
 from objnav_jax.sim.procedural.dataset import scene_with_episodes
 from objnav_jax.sim.procedural.env import procedural_scene_file
@@ -525,8 +525,10 @@ def test_exported_meshes_as_magnum_reads_them(exported):
         np.testing.assert_array_equal(np.rint(col * 255).astype(np.uint8), mesh.render_rgb)
         np.testing.assert_allclose(col * 255, np.rint(col * 255), atol=1e-3)
         pos_s, col_s, idx_s, _ = _read_with_magnum(glb.parent / f"{name}.semantic.glb")
-        np.testing.assert_array_equal(pos_s, mesh.positions)
-        np.testing.assert_array_equal(idx_s, idx)
+        np.testing.assert_array_equal(pos_s, grow_quads(mesh.positions))
+        np.testing.assert_array_equal(idx_s, linked_indices(mesh).astype(np.int64))
+        links = idx_s[len(idx):].reshape(-1, 3)  # zero-area: two corners the same vertex, one colour
+        assert (links[:, 1] == links[:, 2]).all() and (col_s[links[:, 0]] == col_s[links[:, 1]]).all()
         unique, inverse = np.unique(col_s, axis=0, return_inverse=True)
         srgb = np.array([mn.Color3(*map(float, u)).to_srgb_int() for u in unique])[inverse.reshape(-1)]
         np.testing.assert_array_equal(srgb, _pack(mesh.semantic_rgb))

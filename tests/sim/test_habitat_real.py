@@ -25,7 +25,7 @@ from objnav_jax.sim import make_env
 from objnav_jax.sim.episodes import read_episodes, write_split
 from objnav_jax.sim.habitat.export import export_habitat_dataset, write_home
 from objnav_jax.sim.habitat.gltf import srgb_to_linear, write_glb
-from objnav_jax.sim.habitat.scene_mesh import scene_mesh
+from objnav_jax.sim.habitat.scene_mesh import OVERLAP_M, scene_mesh
 from objnav_jax.sim.habitat.settings import renderer_device_id
 from objnav_jax.sim.procedural.env import yaw_from_quaternion, yaw_quaternion
 from objnav_jax.sim.procedural.scene_io import load_scene
@@ -130,7 +130,7 @@ def test_object_boxes_match_the_built_in_footprints(homes) -> None:
             center, half = boxes[str(obj.instance_id)]
             x0, x1, z0, z1 = obj.footprint_xz()
             np.testing.assert_allclose([center[0] - half[0], center[0] + half[0], center[2] - half[2], center[2] + half[2]],
-                                       [x0, x1, z0, z1], atol=1e-3)
+                                       [x0, x1, z0, z1], atol=OVERLAP_M + 2e-4)  # semantic quads grow 1 mm
     finally:
         hab.close()
         ref.close()

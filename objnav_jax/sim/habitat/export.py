@@ -4,7 +4,7 @@ Layout of ``DIR`` (``name`` = ``seed<S>_home_<k:04d>``)::
 
     DIR/procedural_homes.scene_dataset_config.json   stages: scenes/*/*.stage_config.json
     DIR/scenes/<name>/<name>.glb                     render mesh, flat sRGB vertex colours, quads 1 mm grown
-    DIR/scenes/<name>/<name>.semantic.glb            the same triangles in instance colours
+    DIR/scenes/<name>/<name>.semantic.glb            the same triangles in instance colours (+ zero-area links)
     DIR/scenes/<name>/<name>.semantic.txt            HM3D Semantic Annotations: id, colour, category, room
     DIR/scenes/<name>/<name>.stage_config.json       y up, -z front, flat shading, the assets above
     DIR/scenes/<name>/<name>.npz                     the procedural scene it came from (scene_io)
@@ -33,7 +33,7 @@ from objnav_jax.config import Config
 from objnav_jax.errors import UserError
 from objnav_jax.sim.episodes import write_split
 from objnav_jax.sim.habitat.gltf import srgb_to_linear, write_glb
-from objnav_jax.sim.habitat.scene_mesh import grow_quads, instance_colour, scene_mesh
+from objnav_jax.sim.habitat.scene_mesh import grow_quads, instance_colour, linked_indices, scene_mesh
 from objnav_jax.sim.habitat.semantics import HM3D_HEADER
 from objnav_jax.sim.procedural.dataset import GENERATOR_VERSION, scene_with_episodes
 from objnav_jax.sim.procedural.scene import Scene
@@ -63,7 +63,8 @@ def write_home(folder: Path, name: str, scene: Scene) -> Path:
     mesh = scene_mesh(scene)
     glb = folder / f"{name}.glb"
     write_glb(glb, grow_quads(mesh.positions), mesh.render_rgb.astype(np.float32) / 255.0, mesh.indices)
-    write_glb(folder / f"{name}.semantic.glb", mesh.positions, srgb_to_linear(mesh.semantic_rgb), mesh.indices)
+    write_glb(folder / f"{name}.semantic.glb", grow_quads(mesh.positions), srgb_to_linear(mesh.semantic_rgb),
+              linked_indices(mesh))
     (folder / f"{name}.semantic.txt").write_text(_semantic_txt(scene))
     stage = {
         "render_asset": glb.name,

@@ -10,10 +10,11 @@ ceiling. The mesh has exactly the visible surfaces of those columns:
   column's height to the higher one's, facing the lower cell.
 
 Merged runs meet at T-junctions, where rasterisation leaves sub-pixel cracks (habitat-sim
-rendered depth 0 through them, or the room behind a wall): :func:`grow_quads` moves every
-quad's edges ``OVERLAP_M`` (1 mm) outwards so that neighbours overlap; the exporter does so for
-the render mesh. The semantic mesh keeps the exact quads, whose shared corners habitat-sim
-needs to join an object's faces into one box.
+rendered depth 0 through them, or, in the semantic mesh, the id of an object behind a wall):
+:func:`grow_quads` moves every quad's edges ``OVERLAP_M`` (1 mm) outwards so that neighbours
+overlap; the exporter does so for both meshes. habitat-sim boxes an object by the largest
+connected piece of its vertices, and grown quads share no corners: :func:`linked_indices` adds
+zero-area triangles that chain each object's quads into one piece (they draw no pixels).
 
 Nothing is under a column, so the navmesh that habitat-sim computes from this mesh has no
 islands inside furniture. Every face belongs to one cell (the higher one for a vertical
@@ -33,7 +34,7 @@ import numpy as np
 from objnav_jax.sim.procedural.render import CEILING_RGB, CLASS_RGB, FLOOR_RGB, cell_colours
 from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, X_MIN, Z_MIN, Scene
 
-__all__ = ["OVERLAP_M", "SceneMesh", "grow_quads", "instance_colour", "scene_mesh"]
+__all__ = ["OVERLAP_M", "SceneMesh", "grow_quads", "instance_colour", "linked_indices", "scene_mesh"]
 
 OVERLAP_M = 0.001  # how far each quad reaches past its edges (metres)
 
@@ -159,6 +160,19 @@ def grow_quads(positions: np.ndarray, margin_m: float = OVERLAP_M) -> np.ndarray
     quads = np.asarray(positions, np.float32).reshape(-1, 4, 3)
     centre = quads.mean(axis=1, keepdims=True)
     return (quads + np.sign(np.round(quads - centre, 6)) * np.float32(margin_m)).reshape(-1, 3)
+
+
+def linked_indices(mesh: SceneMesh) -> np.ndarray:
+    """uint32 [T' * 3]: ``mesh.indices`` plus one zero-area triangle (a, b, b) between the first
+    vertices of consecutive quads of the same non-black semantic colour, so that each object's
+    quads form one connected piece."""
+    rgb = mesh.semantic_rgb[::4].astype(np.int64)  # one colour per quad
+    colour = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
+    order = np.argsort(colour, kind="stable")
+    same = (colour[order][1:] == colour[order][:-1]) & (colour[order][1:] != 0)
+    a, b = 4 * order[:-1][same], 4 * order[1:][same]
+    extra = np.stack([a, b, b], axis=1).astype(np.uint32).reshape(-1)
+    return np.concatenate([mesh.indices, extra])
 
 
 def scene_mesh(scene: Scene) -> SceneMesh:
