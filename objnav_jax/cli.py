@@ -27,6 +27,15 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_dataset_args(p: argparse.ArgumentParser, out_help: str) -> None:
+    """The arguments of the commands that write built-in scenes and episodes."""
+    _add_config_args(p)
+    p.add_argument("--scenes", type=int, required=True, help="number of scenes (homes) K")
+    p.add_argument("--per-scene", type=int, required=True, help="episodes per scene M")
+    p.add_argument("--seed", type=int, default=0, help="scene and episode seed")
+    p.add_argument("--out", required=True, help=out_help)
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="objnav-jax", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -41,18 +50,9 @@ def _build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--ray-address", default=None, help="address of an existing Ray cluster")
 
     ep = sub.add_parser("episodes", help="write an ObjectNav v1 dataset of built-in scenes")
-    _add_config_args(ep)
-    ep.add_argument("--scenes", type=int, required=True, help="number of scenes K")
-    ep.add_argument("--per-scene", type=int, required=True, help="episodes per scene M")
-    ep.add_argument("--seed", type=int, default=0, help="scene and episode seed")
-    ep.add_argument("--out", required=True, help="output path, *.json.gz")
-
+    _add_dataset_args(ep, "output path, *.json.gz")
     ex = sub.add_parser("export-habitat", help="write built-in homes as a Habitat scene dataset with episodes")
-    _add_config_args(ex)
-    ex.add_argument("--scenes", type=int, required=True, help="number of homes K")
-    ex.add_argument("--per-scene", type=int, required=True, help="episodes per home M")
-    ex.add_argument("--seed", type=int, default=0, help="scene and episode seed (as for `episodes`)")
-    ex.add_argument("--out", required=True, help="output folder DIR (episodes in DIR/objectnav/val/val.json.gz)")
+    _add_dataset_args(ex, "output folder DIR (episodes in DIR/objectnav/val/val.json.gz)")
     return parser
 
 
