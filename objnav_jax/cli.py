@@ -75,7 +75,7 @@ def _run(args: argparse.Namespace) -> int:
 
             require_habitat_sim()
         if args.ray or args.ray_address:
-            from workers.driver import run_distributed
+            from objnav_jax_workers.driver import run_distributed
 
             summary = run_distributed(cfg, Path(args.out), resume=args.resume)
         else:

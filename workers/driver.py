@@ -30,8 +30,8 @@ from objnav_jax.config import Config, dump_config
 from objnav_jax.errors import UserError
 from objnav_jax.eval.results import ResultsWriter, episode_key
 from objnav_jax.sim import Episode, load_episodes
-from workers.cluster import ray_session
-from workers.env_worker import make_env_worker
+from objnav_jax_workers.cluster import ray_session
+from objnav_jax_workers.env_worker import make_env_worker
 
 __all__ = ["EpisodeLedger", "WorkersLostError", "error_record", "run_distributed"]
 
@@ -351,7 +351,7 @@ def absolute_paths(cfg: Config) -> Config:
 
 def _model_actor(cfg: Config) -> tuple[object, str]:
     """The shared model actor and its (unique) name, by which workers find it."""
-    from workers.model_actor import create_model_actor
+    from objnav_jax_workers.model_actor import create_model_actor
 
     name = f"objnav-model-{uuid.uuid4().hex[:12]}"
     return create_model_actor(cfg, name=name), name

@@ -54,7 +54,7 @@ class EnvWorker:
 
         models = None
         if self._model_actor is not None:
-            from workers.model_actor import RayModelClient
+            from objnav_jax_workers.model_actor import RayModelClient
 
             models = RayModelClient(ray.get_actor(self._model_actor))
         return BatchEvaluator(self._cfg, num_envs=self._cfg.ray.envs_per_worker, models=models)

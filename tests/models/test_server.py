@@ -143,7 +143,7 @@ def test_concurrent_callers_share_batches_and_get_their_own_replies(tiny_vlm, ma
 @pytest.mark.ray
 def test_ray_model_actor_serves_the_same_calls(tmp_path):
     ray = pytest.importorskip("ray")
-    from workers.model_actor import RayModelClient, create_model_actor
+    from objnav_jax_workers.model_actor import RayModelClient, create_model_actor
 
     # the offline models: the actor starts without torch, so the test stays short
     cfg = load_config(None, ["vlm.max_batch_size=4", "vlm.max_wait_ms=1000", f"vlm.cache_dir={tmp_path}"])

@@ -21,7 +21,7 @@ import pytest
 from objnav_jax.config import load_config
 from objnav_jax.eval.results import episode_key, read_records
 from objnav_jax.sim import load_episodes
-from workers.cluster import LocalHead
+from objnav_jax_workers.cluster import LocalHead
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "configs" / "procedural.yaml"

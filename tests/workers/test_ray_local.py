@@ -23,8 +23,8 @@ from tests.workers.conftest import (
     eval_cmd,
     summary_of,
 )
-from workers.cluster import LocalHead
-from workers.driver import EpisodeLedger
+from objnav_jax_workers.cluster import LocalHead
+from objnav_jax_workers.driver import EpisodeLedger
 
 TIMING = {"wall_s"}  # the only fields allowed to differ between runs
 
