@@ -1,4 +1,4 @@
-"""Command line: ``objnav-jax {eval,episodes,export-habitat} ...`` (also ``python -m objnav_jax``).
+"""Command line: ``objnav-jax {eval,episodes,export-habitat,report} ...`` (also ``python -m objnav_jax``).
 
 Every user error (bad config, episode file, missing scene, missing simulator) ends with a
 one-line message on stderr and exit code 2; results already written are kept.
@@ -53,10 +53,18 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_dataset_args(ep, "output path, *.json.gz")
     ex = sub.add_parser("export-habitat", help="write built-in homes as a Habitat scene dataset with episodes")
     _add_dataset_args(ex, "output folder DIR (episodes in DIR/objectnav/val/val.json.gz)")
+    rp = sub.add_parser("report", help="write the HTML report of a run, or compare runs of the same episodes")
+    rp.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folder(s) of objnav-jax eval; the first is the baseline")
+    rp.add_argument("--out", default=None, help="HTML file (default RUN_DIR/report.html; required to compare)")
     return parser
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.command == "report":
+        from objnav_jax.report import write_report
+
+        print(f"wrote {write_report(args.runs, args.out)}")
+        return 0
     from objnav_jax.config import load_config
 
     overrides = list(args.overrides)
@@ -83,9 +91,11 @@ def _run(args: argparse.Namespace) -> int:
 
             summary = run_evaluation(cfg, Path(args.out), resume=args.resume)
         from objnav_jax.eval.summary import summary_markdown
+        from objnav_jax.report import write_report_or_warn
 
         print(summary_markdown(summary))
         print(f"results: {Path(args.out) / 'episodes.jsonl'}, {Path(args.out) / 'summary.json'}")
+        print(f"report: {write_report_or_warn(args.out) or 'not written (see the warning)'}")
         return 0
     if args.command == "episodes":
         cfg = load_config(args.config, overrides)
