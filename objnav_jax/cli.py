@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from objnav_jax.errors import UserError
+from objnav_jax.eval.termination import EXIT_TERMINATED, Terminated
 
 __all__ = ["main"]
 
@@ -128,3 +129,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("objnav-jax: interrupted; results written so far are kept (use --resume)", file=sys.stderr)
         return 130
+    except Terminated as err:
+        print(f"objnav-jax: terminated ({err}); the summary covers them (use --resume)", file=sys.stderr)
+        return EXIT_TERMINATED

@@ -183,6 +183,8 @@ class EvalConfig:
     animation: Literal["none", "gif", "mp4"] = "none"
     max_episode_tries: int = _rng(1, 100, default=3)
     progress: bool = True
+    # after SIGTERM: no new episodes; running ones may finish for this long, then the run stops
+    term_grace_s: float = _rng(0.0, 3600.0, default=20.0)
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,9 @@ from ray.exceptions import RayActorError, RayError
 
 from objnav_jax.config import Config, dump_config
 from objnav_jax.errors import UserError
+from objnav_jax.eval.identity import open_run
 from objnav_jax.eval.results import ResultsWriter, episode_key
+from objnav_jax.eval.termination import disarm, raise_if_stopped, sigterm_grace, stop_requested
 from objnav_jax.sim import Episode, load_episodes
 from objnav_jax_workers.cluster import ray_session
 from objnav_jax_workers.env_worker import make_env_worker
@@ -191,7 +193,7 @@ class _Driver:
     def run(self) -> None:
         for i in self.workers:
             self.probes[self.workers[i].info.remote()] = i
-        while not self.ledger.done():
+        while not self._finished():
             refs = [*self.exchanges, *self.probes]
             if not refs:
                 last = next((s.errors[-1] for s in self.stats.values() if s.errors), "no error reported")
@@ -207,6 +209,12 @@ class _Driver:
                     self._on_probe(ref, self.probes.pop(ref))
             self._poll_model_queue()
             self._show(0)
+
+    def _finished(self) -> bool:
+        """Every episode done; after SIGTERM, every episode a worker holds."""
+        if stop_requested():
+            return not any(self.ledger.held.values())
+        return self.ledger.done()
 
     def env_steps(self) -> int:
         return sum(s.env_steps for s in self.stats.values())
@@ -224,7 +232,8 @@ class _Driver:
 
     def _send(self, i: int) -> None:
         """Top up worker ``i`` and wait for its records (nothing to do: it stays idle)."""
-        episodes = self.ledger.take(i, self.room - self.ledger.holding(i))
+        room = 0 if stop_requested() else self.room - self.ledger.holding(i)  # SIGTERM: nothing new
+        episodes = self.ledger.take(i, room) if room > 0 else []
         if episodes or self.ledger.holding(i):
             self.exchanges[self.workers[i].exchange.remote(episodes, EXCHANGE_WAIT_S)] = i
 
@@ -394,40 +403,54 @@ def _model_stats(model_actor) -> dict | None:
 
 def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
     """Evaluate the configured dataset on Ray workers; writes episodes.jsonl, config.yaml and
-    summary.json/md into ``out_dir`` (the summary also when interrupted) and returns the summary."""
-    from objnav_jax.eval.summary import summarize, write_summary
-
+    summary.json/md into ``out_dir`` (the summary also when interrupted) and returns the summary.
+    The folder is locked for the whole run; SIGTERM: no new episodes, those held finish within
+    ``eval.term_grace_s``, then :class:`~objnav_jax.eval.termination.Terminated`."""
     out_dir = Path(out_dir)
-    episodes = load_episodes(cfg)
-    t0 = time.monotonic()
-    with ResultsWriter(out_dir, resume=resume) as writer, ray_session(cfg):
-        dump_config(cfg, out_dir / "config.yaml")
-        todo = [ep for ep in episodes if episode_key(ep) not in writer.done]
-        remote_cfg = absolute_paths(cfg)
-        _warn_if_too_small(cfg)
-        model_actor, model_name = _model_actor(remote_cfg)
-        driver = _Driver(remote_cfg, writer, todo, model_actor, model_name)  # workers start now
-        model_stats = None
-        try:
-            _check_started(model_actor)
-            driver.run()
-            model_stats = _model_stats(model_actor)
-        finally:  # also after Ctrl-C or a fatal error: a summary of what is done
-            driver.close()
-            wall_s = time.monotonic() - t0
-            keys = {episode_key(ep) for ep in episodes}
-            records = [r for r in writer.records if episode_key(r) in keys]
-            summary = summarize(records, cfg, wall_s=wall_s, model_stats=model_stats)
-            summary["run_env_steps"] = driver.env_steps()
-            summary["run_env_steps_per_s"] = driver.env_steps() / wall_s if wall_s > 0 else None
-            summary["ray"] = {
-                "workers": driver.worker_summary(wall_s),
-                "episodes_this_run": len(todo),
-                "cluster_resources": ray.cluster_resources(),
-            }
-            write_summary(out_dir, summary)
+    with open_run(cfg, out_dir, resume) as (writer, identity):
+        episodes = load_episodes(cfg)
+        t0 = time.monotonic()
+        with ray_session(cfg), sigterm_grace(cfg.eval.term_grace_s):  # after ray.init, which sets its own
+            summary = _run(cfg, out_dir, writer, identity, episodes, t0)
+        raise_if_stopped(f"the running episodes finished; {len(writer.records)} episodes are written")
     if any(w["failures"] for w in summary["ray"]["workers"]):
         print(
             f"objnav-jax: some workers failed and were retried; see {out_dir}/summary.json", file=sys.stderr
         )
+    return summary
+
+
+def _run(cfg: Config, out_dir: Path, writer: ResultsWriter, identity: dict, episodes: list, t0: float) -> dict:
+    """The run inside the locked folder and the Ray session; the summary is written also when
+    interrupted (Ctrl-C, SIGTERM, a fatal error)."""
+    from objnav_jax.eval.summary import summarize, write_summary
+
+    dump_config(cfg, out_dir / "config.yaml")
+    todo = [ep for ep in episodes if episode_key(ep) not in writer.done]
+    remote_cfg = absolute_paths(cfg)
+    _warn_if_too_small(cfg)
+    model_actor, model_name = _model_actor(remote_cfg)
+    driver = _Driver(remote_cfg, writer, todo, model_actor, model_name)  # workers start now
+    model_stats = None
+    try:
+        _check_started(model_actor)
+        driver.run()
+        model_stats = _model_stats(model_actor)
+    finally:  # also after Ctrl-C or a fatal error: a summary of what is done
+        disarm()
+        driver.close()
+        wall_s = time.monotonic() - t0
+        keys = {episode_key(ep) for ep in episodes}
+        records = [r for r in writer.records if episode_key(r) in keys]
+        summary = summarize(records, cfg, wall_s=wall_s, model_stats=model_stats)
+        summary["run_env_steps"] = driver.env_steps()
+        summary["run_env_steps_per_s"] = driver.env_steps() / wall_s if wall_s > 0 else None
+        summary["ray"] = {
+            "workers": driver.worker_summary(wall_s),
+            "episodes_this_run": len(todo),
+            "cluster_resources": ray.cluster_resources(),
+        }
+        summary["identity"] = identity
+        summary["terminated"] = stop_requested()
+        write_summary(out_dir, summary)
     return summary

@@ -101,12 +101,15 @@ class ResultsWriter:
         key = episode_key(record)
         if key in self.done:
             return False
+        from objnav_jax.eval.termination import signals_deferred
+
         line = json.dumps(finite_or_null(record), default=_json_default) + "\n"
-        self._file.write(line.encode())
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self.done.add(key)
-        self.records.append(json.loads(line))
+        with signals_deferred():  # a SIGTERM's deadline never splits a record from its count
+            self._file.write(line.encode())
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self.done.add(key)
+            self.records.append(json.loads(line))
         return True
 
     def write_all(self, records: Iterable[dict]) -> int:

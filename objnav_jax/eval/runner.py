@@ -26,7 +26,7 @@ import numpy as np
 from objnav_jax.config import Config, dump_config
 from objnav_jax.errors import UserError
 from objnav_jax.eval.metrics import EpisodeMetrics
-from objnav_jax.eval.results import ResultsWriter, episode_key
+from objnav_jax.eval.results import episode_key
 from objnav_jax.eval.summary import summarize, write_summary
 from objnav_jax.sim import load_episodes, make_env
 from objnav_jax.sim.episodes import is_multi_floor
@@ -307,38 +307,52 @@ class BatchEvaluator:
 
 
 def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> dict:
-    """Evaluate ``cfg`` into ``out_dir``; returns the summary. Ctrl-C leaves a valid
-    episodes.jsonl (and a summary of the finished episodes) and re-raises."""
+    """Evaluate ``cfg`` into ``out_dir``; returns the summary. The folder is locked for the whole
+    run and its identity checked on ``--resume`` (:func:`~objnav_jax.eval.identity.open_run`).
+    Ctrl-C leaves a valid episodes.jsonl (and a summary of the finished episodes) and re-raises;
+    SIGTERM finishes the running episodes within ``eval.term_grace_s``, writes the summary and
+    raises :class:`~objnav_jax.eval.termination.Terminated`."""
     from tqdm import tqdm
 
+    from objnav_jax.eval.identity import open_run
     from objnav_jax.eval.pictures import PictureHook
+    from objnav_jax.eval.termination import (
+        disarm,
+        raise_if_stopped,
+        sigterm_grace,
+        stop_requested,
+        until_stopped,
+    )
 
     out_dir = Path(out_dir)
-    writer = ResultsWriter(out_dir, resume=resume)
-    dump_config(cfg, out_dir / "config.yaml")
-    todo = [ep for ep in load_episodes(cfg) if episode_key(ep) not in writer.done]
-    evaluator = BatchEvaluator(cfg)
-    evaluator.picture_hook = PictureHook(cfg, out_dir)
-    bar = tqdm(total=len(todo), disable=not cfg.eval.progress, unit="ep", dynamic_ncols=True)
-    t0 = time.perf_counter()
-    try:
-        for record in evaluator.run(todo):
-            writer.write(record)
-            bar.update(1)
-            done = writer.records
+    with sigterm_grace(cfg.eval.term_grace_s), open_run(cfg, out_dir, resume) as (writer, identity):
+        dump_config(cfg, out_dir / "config.yaml")
+        todo = [ep for ep in load_episodes(cfg) if episode_key(ep) not in writer.done]
+        evaluator = BatchEvaluator(cfg)
+        evaluator.picture_hook = PictureHook(cfg, out_dir)
+        bar = tqdm(total=len(todo), disable=not cfg.eval.progress, unit="ep", dynamic_ncols=True)
+        t0 = time.perf_counter()
+        try:
+            for record in evaluator.run(until_stopped(todo)):
+                writer.write(record)
+                bar.update(1)
+                done = writer.records
+                wall = time.perf_counter() - t0
+                bar.set_postfix(
+                    SR=f"{np.mean([r['success'] for r in done]):.2f}",
+                    SPL=f"{np.mean([r['spl'] or 0.0 for r in done]):.2f}",
+                    steps_s=f"{evaluator.env_steps / max(wall, 1e-9):.0f}",
+                )
+        finally:
+            disarm()  # a SIGTERM deadline must not cut the summary short
+            bar.close()
             wall = time.perf_counter() - t0
-            bar.set_postfix(
-                SR=f"{np.mean([r['success'] for r in done]):.2f}",
-                SPL=f"{np.mean([r['spl'] or 0.0 for r in done]):.2f}",
-                steps_s=f"{evaluator.env_steps / max(wall, 1e-9):.0f}",
-            )
-    finally:
-        bar.close()
-        wall = time.perf_counter() - t0
-        summary = summarize(writer.records, cfg, wall_s=wall, model_stats=evaluator.model_stats())
-        summary["run_env_steps"] = evaluator.env_steps
-        summary["run_env_steps_per_s"] = evaluator.env_steps / wall if wall > 0 else None
-        write_summary(out_dir, summary)
-        writer.close()
-        evaluator.close()
+            summary = summarize(writer.records, cfg, wall_s=wall, model_stats=evaluator.model_stats())
+            summary["run_env_steps"] = evaluator.env_steps
+            summary["run_env_steps_per_s"] = evaluator.env_steps / wall if wall > 0 else None
+            summary["identity"] = identity
+            summary["terminated"] = stop_requested()
+            write_summary(out_dir, summary)
+            evaluator.close()
+        raise_if_stopped(f"the running episodes finished; {len(writer.records)} episodes are written")
     return summary
