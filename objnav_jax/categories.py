@@ -1,7 +1,7 @@
 """Object categories shared by the simulators, the semantic map and the reports.
 
 Category ids are 1-based; 0 means "no object" (floor, wall, ceiling, unknown). Map channel
-of category ``k`` is ``MAP_CATEGORY_OFFSET + k - 1``. The first six are HM3D's ObjectNav goal
+of category ``k`` is ``objnav_jax.maps.CATEGORY_OFFSET + k - 1``. The first six are HM3D's ObjectNav goal
 categories (habitat-lab's ``objectnav_hm3d`` task), in habitat-lab's order.
 """
 
@@ -12,7 +12,7 @@ __all__ = [
     "CATEGORY_COLORS",
     "CATEGORY_TO_ID",
     "GOAL_CATEGORIES",
-    "MAP_CATEGORY_OFFSET",
+    "MAP_PALETTE",
     "NUM_CATEGORIES",
     "category_id",
 ]
@@ -33,7 +33,6 @@ DISTRACTOR_CATEGORIES: tuple[str, ...] = (
 CATEGORIES: tuple[str, ...] = GOAL_CATEGORIES + DISTRACTOR_CATEGORIES
 NUM_CATEGORIES: int = len(CATEGORIES)  # 16: map channels 4..19
 CATEGORY_TO_ID: dict[str, int] = {name: i + 1 for i, name in enumerate(CATEGORIES)}
-MAP_CATEGORY_OFFSET: int = 4  # channels 0 obstacle, 1 explored, 2 current location, 3 visited
 
 # RGB uint8 colour per category (index 0: "no object"), used by the renderer and map images.
 CATEGORY_COLORS: tuple[tuple[int, int, int], ...] = (
@@ -55,6 +54,9 @@ CATEGORY_COLORS: tuple[tuple[int, int, int], ...] = (
     (128, 0, 0),  # bookshelf
     (128, 128, 0),  # wardrobe
 )
+
+# the palette of objnav_jax.maps' images: (name, rgb) of category 1, 2, ...
+MAP_PALETTE: tuple[tuple[str, tuple[int, int, int]], ...] = tuple(zip(CATEGORIES, CATEGORY_COLORS[1:]))
 
 
 def category_id(name: str) -> int:

@@ -1,6 +1,6 @@
-"""Annotated map pictures (OpenCV) for the VLM prompt and for report pictures.
+"""Annotated map pictures (Pillow) for the VLM prompt and for report pictures.
 
-Map images come from ``objnav_jax.maps.images`` (u8 [N, M, 3], row 0 at the top). Every
+Map images come from ``objnav_jax.maps`` (u8 [N, M, 3], row 0 at the top). Every
 function here takes and returns host uint8 RGB arrays and draws on a copy. An image may be
 upscaled by an integer ``scale`` first; pixel coordinates (x, y) = (column, row) of the drawn
 image are what frontier labels show and what a VLM answers with: :func:`cell_to_pixel` and
@@ -9,8 +9,10 @@ image are what frontier labels show and what a VLM answers with: :func:`cell_to_
 
 from __future__ import annotations
 
-import cv2
+import functools
+
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
 from objnav_jax.errors import UserError
 
@@ -25,7 +27,6 @@ __all__ = [
     "upscale",
 ]
 
-_FONT = cv2.FONT_HERSHEY_SIMPLEX
 FRONTIER_COLOR = (255, 0, 0)
 TRAJECTORY_COLOR = (40, 80, 255)
 AGENT_COLOR = (255, 0, 0)
@@ -36,6 +37,17 @@ def _rgb(image: np.ndarray) -> np.ndarray:
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise UserError(f"viz: expected a uint8 [H, W, 3] image, got {image.dtype} {image.shape}")
     return np.ascontiguousarray(image).copy()
+
+
+@functools.cache
+def _font(size_px: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
+    """Pillow's bundled scalable font at ``size_px`` pixels."""
+    return ImageFont.load_default(size=size_px)
+
+
+def _drawing(image: np.ndarray) -> tuple[Image.Image, ImageDraw.ImageDraw]:
+    canvas = Image.fromarray(_rgb(image))
+    return canvas, ImageDraw.Draw(canvas)
 
 
 def upscale(image: np.ndarray, scale: int) -> np.ndarray:
@@ -68,42 +80,46 @@ def draw_frontiers(
 ) -> np.ndarray:
     """Red dots at frontier points f32 [K, 2] (row, col cells) where ``valid`` (bool [K]), each
     labelled "(x, y)" with its pixel coordinates in ``image`` (already upscaled by ``scale``)."""
-    out = _rgb(image)
+    canvas, draw = _drawing(image)
     points = np.asarray(points, np.float32).reshape(-1, 2)
     valid = np.ones(len(points), bool) if valid is None else np.asarray(valid, bool).reshape(-1)
-    radius = max(2, out.shape[0] // 150)
-    font = max(0.3, out.shape[0] / 1500.0)
+    radius = max(2, canvas.height // 150)
+    font = _font(max(9, canvas.height // 50))
     for (x, y), ok in zip(cell_to_pixel(points, scale), valid):
         if not ok:
             continue
-        cv2.circle(out, (int(x), int(y)), radius, FRONTIER_COLOR, -1, cv2.LINE_AA)
+        draw.ellipse((x - radius, y - radius, x + radius, y + radius), fill=FRONTIER_COLOR)
         if labels:
-            text = f"({x}, {y})"
-            org = (int(x) + radius + 1, int(y) - radius - 1)
-            cv2.putText(out, text, org, _FONT, font, (255, 255, 255), 3, cv2.LINE_AA)
-            cv2.putText(out, text, org, _FONT, font, (0, 0, 0), 1, cv2.LINE_AA)
-    return out
+            draw.text(
+                (int(x) + radius + 1, int(y) - radius - 1), f"({x}, {y})", fill=(0, 0, 0), font=font,
+                anchor="ls", stroke_width=1, stroke_fill=(255, 255, 255),
+            )
+    return np.asarray(canvas).copy()
 
 
 def draw_trajectory(image: np.ndarray, cells: np.ndarray, scale: int = 1) -> np.ndarray:
     """A polyline through f32 [T, 2] (row, col) cells (e.g. the agent's past poses)."""
-    out = _rgb(image)
+    canvas, draw = _drawing(image)
     cells = np.asarray(cells, np.float32).reshape(-1, 2)
     if len(cells) >= 2:
-        pts = cell_to_pixel(cells, scale).reshape(-1, 1, 2)
-        cv2.polylines(out, [pts], False, TRAJECTORY_COLOR, max(1, scale // 2), cv2.LINE_AA)
-    return out
+        pts = [tuple(int(v) for v in p) for p in cell_to_pixel(cells, scale)]
+        draw.line(pts, fill=TRAJECTORY_COLOR, width=max(1, scale // 2), joint="curve")
+    return np.asarray(canvas).copy()
 
 
 def draw_agent(image: np.ndarray, cell: np.ndarray, theta: float, scale: int = 1, length_px: int | None = None) -> np.ndarray:
     """An arrow from the agent's (row, col) cell along heading ``theta`` (rad, CCW from +x;
     on the image it points along (dx, dy) = (cos theta, -sin theta))."""
-    out = _rgb(image)
-    length = length_px or max(6, out.shape[0] // 30)
+    canvas, draw = _drawing(image)
+    length = length_px or max(6, canvas.height // 30)
     x, y = cell_to_pixel(np.asarray(cell, np.float32), scale)
-    tip = (round(x + length * np.cos(theta)), round(y - length * np.sin(theta)))
-    cv2.arrowedLine(out, (int(x), int(y)), tip, AGENT_COLOR, max(1, length // 6), cv2.LINE_AA, tipLength=0.4)
-    return out
+    ux, uy = float(np.cos(theta)), float(-np.sin(theta))
+    tip = (x + length * ux, y + length * uy)
+    head = 0.4 * length  # arrow head: 40 % of the shaft, 45-degree barbs
+    barbs = [(tip[0] - head * (ux * c - uy * s), tip[1] - head * (uy * c + ux * s)) for c, s in ((0.707, 0.707), (0.707, -0.707))]
+    draw.line([(int(x), int(y)), tip], fill=AGENT_COLOR, width=max(1, length // 6))
+    draw.polygon([tip, *barbs], fill=AGENT_COLOR)
+    return np.asarray(canvas).copy()
 
 
 def legend_strip(width: int, entries: list[tuple[str, tuple[int, int, int]]], row_height: int = 18) -> np.ndarray:
@@ -114,14 +130,15 @@ def legend_strip(width: int, entries: list[tuple[str, tuple[int, int, int]]], ro
     cell_w = 120
     per_row = max(1, width // cell_w)
     rows = (len(entries) + per_row - 1) // per_row
-    out = np.full((max(1, rows) * row_height, width, 3), 255, np.uint8)
+    canvas = Image.new("RGB", (width, max(1, rows) * row_height), (255, 255, 255))
+    draw = ImageDraw.Draw(canvas)
+    font = _font(11)
     for i, (label, colour) in enumerate(entries):
         x0, y0 = (i % per_row) * cell_w + 4, (i // per_row) * row_height + 3
         s = row_height - 6
-        cv2.rectangle(out, (x0, y0), (x0 + s, y0 + s), tuple(int(c) for c in colour), -1)
-        cv2.rectangle(out, (x0, y0), (x0 + s, y0 + s), (0, 0, 0), 1)
-        cv2.putText(out, label, (x0 + s + 4, y0 + s - 1), _FONT, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
-    return out
+        draw.rectangle((x0, y0, x0 + s, y0 + s), fill=tuple(int(c) for c in colour), outline=(0, 0, 0))
+        draw.text((x0 + s + 4, y0 + s), label, fill=(0, 0, 0), font=font, anchor="ls")
+    return np.asarray(canvas).copy()
 
 
 def annotate_map(

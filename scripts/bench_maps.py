@@ -35,8 +35,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
 
 from reference_planning import frontiers_cv2, frontiers_torch, geodesic_skfmm, geodesic_torch
 
-from objnav_jax.maps.frontiers import frontiers
-from objnav_jax.maps.planning import batched_geodesic_distance, geodesic_distance
+from objnav_jax.maps import batched_geodesic_distance, frontiers, geodesic_distance
 from tests.maps.synthetic_maps import apartment, explored_from_views, maze, random_goal
 
 SIZE = 600

@@ -25,10 +25,11 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from reference_fusion import TorchSemExpFusion, fuse_numpy, synthetic_observation
 
-from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_window, merge_window, window_update
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import init_map
-from objnav_jax.maps.value import batched_update_value, update_value_single
+from objnav_jax.maps import MapSpec, batched_fuse, batched_update_value, fuse, init_map
+
+# internals this benchmark compares against the public ops (it is their only user)
+from objnav_jax.maps._fusion import fuse_window, merge_window, window_update
+from objnav_jax.maps._value import update_value_single
 
 __all__ = ["bench_fusion", "bench_value"]
 

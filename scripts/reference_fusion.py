@@ -2,7 +2,7 @@
 
 * :func:`fuse_numpy`: one environment in numpy, written the way VLFM / L3MVN / SemExp write it
   (back-project every pixel, transform to the world, index the full map), with the semantics of
-  ``objnav_jax.maps.fusion`` (see its module docstring), float64 geometry.
+  ``objnav_jax.maps._fusion`` (see its module docstring), float64 geometry.
 * :class:`TorchSemExpFusion`: a batched torch module in the style of SemExp's
   ``Semantic_Mapping`` (model.py, envs/utils/depth_utils.py): point cloud -> egocentric voxel
   grid (SemExp's: forward range x twice the lateral range x height bins) with a scatter-add
@@ -16,8 +16,7 @@ import math
 
 import numpy as np
 
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED
+from objnav_jax.maps import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapSpec
 
 __all__ = ["TorchSemExpFusion", "fuse_numpy", "synthetic_observation", "view_cone_numpy"]
 

@@ -1,6 +1,6 @@
 """The house rules on imports (docs/CONTRACTS.md), checked on the source tree.
 
-* ``objnav_jax.maps`` imports only jax, numpy and the standard library (reusable elsewhere);
+* ``objnav_jax.maps`` imports only jax, numpy, the standard library and itself (a library of its own);
 * only ``workers/`` imports ray; only ``objnav_jax/sim/habitat/`` imports habitat_sim;
 * only ``objnav_jax/models/`` imports torch and transformers, and never at module level
   (importing the package stays cheap).
@@ -59,9 +59,8 @@ def test_maps_imports_only_jax_and_numpy() -> None:
 
 
 def test_maps_does_not_import_the_rest_of_the_package() -> None:
-    """Besides itself, maps may use only the pure-Python leaves ``errors`` and ``categories``
-    (the config type may appear under ``if TYPE_CHECKING:``)."""
-    allowed = ("objnav_jax.maps", "objnav_jax.errors", "objnav_jax.categories")
+    """maps is a library of its own: no config, agent, eval, models, sim, errors or categories."""
+    allowed = ("objnav_jax.maps",)
     bad = [
         f"{p.relative_to(REPO)}: {mod}"
         for p in _files(PACKAGE / "maps")

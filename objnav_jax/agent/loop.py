@@ -54,15 +54,22 @@ from objnav_jax.agent.navigation import (
 from objnav_jax.agent.scoring import TextScorer
 from objnav_jax.agent.selectors import Choice, FrontierInfo, SelectRequest, make_selector
 from objnav_jax.agent.state import AgentState, init_state
-from objnav_jax.categories import CATEGORIES, MAP_CATEGORY_OFFSET, category_id
+from objnav_jax.categories import CATEGORIES, category_id
 from objnav_jax.config import Config
-from objnav_jax.maps.frontiers import frontiers
-from objnav_jax.maps.fusion import fuse_reporting
-from objnav_jax.maps.geometry import pose_to_cell
-from objnav_jax.maps.planning import PlannerParams, mark_collision
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import CURRENT, EXPLORED, OBSTACLE
-from objnav_jax.maps.value import update_value
+from objnav_jax.agent.map_config import map_spec, planner_params
+from objnav_jax.maps import (
+    CATEGORY_OFFSET,
+    CURRENT,
+    EXPLORED,
+    OBSTACLE,
+    MapSpec,
+    PlannerParams,
+    frontiers,
+    fuse_reporting,
+    mark_collision,
+    pose_to_cell,
+    update_value,
+)
 from objnav_jax.sim.types import (
     ACTION_MOVE_FORWARD,
     ACTION_STOP,
@@ -119,7 +126,7 @@ def _perceive(spec, nav, planner, value_mode, st: AgentState, depth, sem, pose, 
         maps = update_value(spec, maps, score, depth, pose, decay, mode=value_mode)
     # a pose far outside the map makes mark_collision drop its patch: no copy of the plane
     far = jnp.array([1e6, 1e6, 0.0], jnp.float32)
-    blocked = mark_collision(st.blocked, jnp.where(collided, pose, far), planner)
+    blocked = mark_collision(st.blocked, jnp.where(collided, pose, far), params=planner)
     # What this observation added (not the fused grid, see fuse_reporting): channels only
     # gain cells, so the target is mapped once any observation added it, and the explored box
     # grows by the box of the cells this one explored.
@@ -186,7 +193,7 @@ def _frontier_info(spec, nav, fp: FrontierParams, size, st: AgentState, origin, 
         c = jnp.floor(p).astype(jnp.int32) - r
         if arr.ndim == 2:
             return lax.dynamic_slice(arr, (c[0], c[1]), (2 * r + 1, 2 * r + 1))
-        return lax.dynamic_slice(arr, (MAP_CATEGORY_OFFSET, c[0], c[1]), (fp.num_categories, 2 * r + 1, 2 * r + 1))
+        return lax.dynamic_slice(arr, (CATEGORY_OFFSET, c[0], c[1]), (fp.num_categories, 2 * r + 1, 2 * r + 1))
 
     value = jax.vmap(lambda p: window(p, st.maps.value, fp.value_radius).max())(points)
     near = jax.vmap(lambda p: (window(p, grid, fp.near_radius) > 0).any(axis=(1, 2)))(points)
@@ -239,9 +246,9 @@ class BatchAgent:
                  ground_truth: Callable[[int], np.ndarray] | None = None):
         self.cfg = cfg
         self.num_envs = int(num_envs)
-        self.spec = MapSpec.from_config(cfg)
+        self.spec = map_spec(cfg)
         self.nav = NavParams.from_config(cfg)
-        self.planner = PlannerParams.from_config(cfg)
+        self.planner = planner_params(cfg)
         a = cfg.agent
         res = self.spec.resolution_m
         self.fparams = FrontierParams(
@@ -249,7 +256,7 @@ class BatchAgent:
             a.min_frontier_size,
             max(1, round(VALUE_RADIUS_M / res)),
             max(1, round(NEAR_RADIUS_M / res)),
-            min(len(CATEGORIES), self.spec.num_channels - MAP_CATEGORY_OFFSET),
+            min(len(CATEGORIES), self.spec.num_channels - CATEGORY_OFFSET),
         )
         self.with_value = a.selector in ("value", "lm", "vlm")
         self.value_mode = cfg.map.value_fusion if self.with_value else None
@@ -311,7 +318,7 @@ class BatchAgent:
         """Start ``episodes[j]`` in slot ``slots[j]`` (call after the env's reset_slots)."""
         for slot, ep in zip(slots, episodes):
             cat = ep.object_category
-            channel = MAP_CATEGORY_OFFSET + _target_category_id(cat) - 1
+            channel = CATEGORY_OFFSET + _target_category_id(cat) - 1
             salt = zlib.crc32(f"{ep.scene_id}::{ep.episode_id}".encode()) & 0xFFFFFFFF
             self.states[slot] = init_state(self.spec, self.nav, jnp.int32(channel))
             rng = np.random.default_rng([self.cfg.agent.seed, salt])
@@ -343,7 +350,7 @@ class BatchAgent:
         """Compile every jitted shape (each planning crop size) on a dummy slot, so that
         timed runs do not compile (benchmarks call this outside their timed region)."""
         sp = self.spec
-        st = init_state(sp, self.nav, jnp.int32(MAP_CATEGORY_OFFSET))
+        st = init_state(sp, self.nav, jnp.int32(CATEGORY_OFFSET))
         depth = np.full((sp.height, sp.width), sp.max_depth_m, np.float32)
         sem = np.zeros((sp.height, sp.width), np.int32)
         pose = np.zeros(3, np.float32)

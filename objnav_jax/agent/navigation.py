@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 from jax import lax
 
-from objnav_jax.maps.planning import PlannerParams, dilate, geodesic_distance, next_action
-from objnav_jax.maps.spec import MapSpec
+from objnav_jax.agent.map_config import map_spec
+from objnav_jax.maps import PlannerParams, dilate, geodesic_distance, next_action
 
 __all__ = ["GOAL_AGENT", "GOAL_POINT", "GOAL_TARGET", "PLAN_SCALE", "PLAN_SIZES", "NavParams", "follow", "plan_field"]
 
@@ -50,7 +50,7 @@ class NavParams:
 
     @classmethod
     def from_config(cls, cfg) -> NavParams:
-        spec = MapSpec.from_config(cfg)
+        spec = map_spec(cfg)
         s = PLAN_SCALE
         coarse = (spec.rows // s, spec.cols // s)
         full = max(coarse)
@@ -106,7 +106,7 @@ def _grow_within(mask: jnp.ndarray, allowed: jnp.ndarray, steps: int) -> jnp.nda
     """``mask`` grown by ``steps`` 8-neighbour steps through ``allowed`` cells only (bool
     [n, m]): the target's goal zone reaches the free space around it but not through walls."""
     for _ in range(steps):
-        mask = dilate(mask, 1) & allowed
+        mask = dilate(mask, radius_cells=1) & allowed
     return mask
 
 
@@ -140,7 +140,7 @@ def plan_field(
     side = size * s
     obstacle_crop = _fine_crop(obstacle, fine0, side, pad)
     target_crop = _fine_crop(target, fine0, side, pad)
-    free = (~dilate(obstacle_crop, d)) | _fine_crop(current, fine0, side, pad)
+    free = (~dilate(obstacle_crop, radius_cells=d)) | _fine_crop(current, fine0, side, pad)
     trav = _pool_min(free[pad:-pad, pad:-pad], s)
     target = _grow_within(_fine_crop(target, fine0, side, pad), ~obstacle_crop | target_crop, d + 1)[pad:-pad, pad:-pad]
     rows = jnp.arange(size, dtype=jnp.float32)[:, None]
@@ -184,4 +184,4 @@ def follow(nav: NavParams, field: jnp.ndarray, origin: jnp.ndarray, pose: jnp.nd
     row = (fine_shape[0] // 2 - pose[1] / fine_res) / nav.scale - origin[0]
     col = (fine_shape[1] // 2 + pose[0] / fine_res) / nav.scale - origin[1]
     local = jnp.stack([(col - m // 2) * res, (n // 2 - row) * res, pose[2]]).astype(jnp.float32)
-    return next_action(field, local, nav.planner)
+    return next_action(field, local, params=nav.planner)

@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from objnav_jax.agent.selectors import Choice, SelectRequest
-from objnav_jax.maps.spec import MapSpec
+from objnav_jax.maps import MapSpec
 from objnav_jax.sim.procedural.env import yaw_from_quaternion
 from objnav_jax.sim.procedural.scene import CELL_M, GRID_CELLS, world_to_cell
 from objnav_jax.sim.types import Episode

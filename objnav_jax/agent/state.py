@@ -14,8 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from objnav_jax.agent.navigation import NavParams
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import MapState, init_map
+from objnav_jax.maps import MapSpec, MapState, init_map
 
 __all__ = ["AgentState", "init_state"]
 

@@ -16,9 +16,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from objnav_jax.agent.selectors import Choice, FrontierInfo, SelectRequest, value_index
-from objnav_jax.categories import CATEGORIES, CATEGORY_COLORS
+from objnav_jax.categories import CATEGORIES, CATEGORY_COLORS, MAP_PALETTE
 from objnav_jax.config import Config
-from objnav_jax.maps.images import semantic_map_image, value_map_image
+from objnav_jax.maps import semantic_map_image, value_map_image
 from objnav_jax.viz import annotate_map, cell_to_pixel
 
 __all__ = ["IMAGE_SCALE", "VlmSelector", "semantic_info"]
@@ -62,7 +62,7 @@ class VlmSelector:
         grid = np.asarray(st.maps.grid[:, r0:r1, c0:c1])
         value = np.asarray(st.maps.value[r0:r1, c0:c1])
         local = pts - np.array([r0, c0], np.float32)
-        sem = annotate_map(np.asarray(semantic_map_image(grid)), scale=IMAGE_SCALE, points=local, valid=info.valid)
+        sem = annotate_map(np.asarray(semantic_map_image(grid, palette=MAP_PALETTE)), scale=IMAGE_SCALE, points=local, valid=info.valid)
         val = annotate_map(np.asarray(value_map_image(value)), scale=IMAGE_SCALE)
         pixels = cell_to_pixel(local, IMAGE_SCALE)
         cats = (grid[4 : 4 + len(CATEGORIES)] > 0).any(axis=(1, 2))

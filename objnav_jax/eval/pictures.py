@@ -11,11 +11,12 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import cv2
 import numpy as np
+from PIL import Image, ImageDraw
 
 from objnav_jax.config import Config
-from objnav_jax.maps.images import legend, semantic_map_image, value_map_image
+from objnav_jax.categories import MAP_PALETTE
+from objnav_jax.maps import legend, semantic_map_image, value_map_image
 from objnav_jax.viz import annotate_map, cell_to_pixel
 
 __all__ = ["PictureHook", "episode_picture"]
@@ -48,18 +49,22 @@ def episode_picture(
     grid u8 [C, N, M], value f32 [N, M]; trajectory / frontier / goal cells f32 [*, 2] (row, col)."""
     r0, c0, r1, c1 = _crop_box(grid)
     off = np.array([r0, c0], np.float32)
-    sem = np.asarray(semantic_map_image(grid))[r0:r1, c0:c1]
+    sem = np.asarray(semantic_map_image(grid, palette=MAP_PALETTE))[r0:r1, c0:c1]
     traj = np.asarray(trajectory_cells, np.float32).reshape(-1, 2) - off
     pts = np.asarray(frontier_cells, np.float32).reshape(-1, 2) - off
     left = annotate_map(sem, scale=scale, trajectory=traj, points=pts if len(pts) else None)
-    for x, y in cell_to_pixel(np.asarray(goal_cells, np.float32).reshape(-1, 2) - off, scale):
-        cv2.drawMarker(left, (int(x), int(y)), GOAL_COLOR, cv2.MARKER_TILTED_CROSS, 4 * scale, max(1, scale // 2))
+    canvas = Image.fromarray(left)
+    draw, arm = ImageDraw.Draw(canvas), 2 * scale
+    for x, y in cell_to_pixel(np.asarray(goal_cells, np.float32).reshape(-1, 2) - off, scale):  # tilted crosses
+        for sx in (-1, 1):
+            draw.line([(x - arm, y - sx * arm), (x + arm, y + sx * arm)], fill=GOAL_COLOR, width=max(1, scale // 2))
+    left = np.asarray(canvas)
     right = annotate_map(np.asarray(value_map_image(value))[r0:r1, c0:c1], scale=scale)
     gap = np.full((left.shape[0], 4, 3), 255, np.uint8)
     body = np.concatenate([left, gap, right], axis=1)
     from objnav_jax.viz import legend_strip
 
-    return np.concatenate([body, legend_strip(body.shape[1], legend(grid.shape[0]))], axis=0)
+    return np.concatenate([body, legend_strip(body.shape[1], legend(grid.shape[0], palette=MAP_PALETTE))], axis=0)
 
 
 def _cells(cfg: Config, poses: list) -> np.ndarray:
@@ -107,7 +112,7 @@ class PictureHook:
         image = episode_picture(grid, value, _cells(self.cfg, run.poses), s.last_frontiers, s.goals)
         name = _name(run.index, run.episode.episode_id)
         if run.index < self.num:
-            cv2.imwrite(str(self.dir / f"{name}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+            Image.fromarray(image).save(self.dir / f"{name}.png")
         if self.animate and run.index == 0 and run.frames:
             import imageio.v2 as imageio
 

@@ -1,47 +1,70 @@
-"""objnav_jax.maps: the jitted map ops, a reusable library (imports only jax and numpy).
+"""objnav_jax.maps: the jitted map ops of zero-shot object navigation, a library on its own.
 
-Every op is a pure function for one environment; batch it with ``jax.vmap`` at the call
-site (or the ``batched_*`` helpers, which pick the faster batching for the backend).
-Frames and units are in docs/CONTRACTS.md ("Map cells"): a map of N x M cells of
-``resolution_m`` metres has the episode origin at cell (N // 2, M // 2), rows grow towards
--y, columns towards +x.
+It imports only jax and numpy (``pip install objnav-jax``, no extras). This module is the whole
+public surface; the ``_``-prefixed modules are internals. docs/maps-api.md documents every name
+with shapes, dtypes, units, cost and an example; ``examples/maps_quickstart.py`` runs them all.
 
-Semantic map (paper III.A)   ``init_map``, ``fuse``, ``batched_fuse``, ``fuse_reporting`` -> ``MapState``
+Every op is a pure function of one environment; batch it with ``jax.vmap`` (custom batching
+rules make fusion, value updates and frontiers loop in place over the batch) or the
+``batched_*`` helpers. Static arguments: the ``MapSpec`` comes first, every other static
+argument is keyword-only. Bad shapes, dtypes and static values raise :class:`MapInputError`
+(a ``ValueError``) with a one-line message, at trace time.
+
+Frames: a map of N x M cells of ``resolution_m`` metres has the episode origin at cell
+(N // 2, M // 2); rows grow towards -y, columns towards +x; theta is CCW from +x.
+
+Semantic map (paper III.A)   ``init_map``, ``fuse``, ``fuse_reporting``, ``batched_fuse`` -> ``MapState``
 Value map (III.B)            ``update_value``, ``batched_update_value``, ``observed_mask``
-Frontiers (III.C)            ``frontiers`` -> ``Frontiers`` (points [K, 2], sizes [K], valid [K])
-Planning (III.D)             ``traversible``, ``geodesic_distance``, ``batched_geodesic_distance``,
-                             ``next_action``, ``mark_collision``
-Images                       ``semantic_map_image``, ``value_map_image``, ``legend``
+Frontiers (III.C)            ``frontiers`` -> ``Frontiers``, ``frontier_cells``
+Planning (III.D)             ``traversible_from_masks``, ``dilate``, ``geodesic_distance``,
+                             ``batched_geodesic_distance``, ``next_action``, ``mark_collision``
+Frames                       ``pose_to_cell``, ``cell_to_pose_xy``
+Images                       ``semantic_map_image``, ``value_map_image``, ``legend``, ``DEFAULT_PALETTE``
 """
 
-from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_reporting
-from objnav_jax.maps.frontiers import Frontiers, frontier_cells, frontiers
-from objnav_jax.maps.geometry import cell_to_pose_xy, pose_to_cell
-from objnav_jax.maps.images import legend, semantic_map_image, value_map_image
-from objnav_jax.maps.planning import (
+from objnav_jax.maps._checks import MapInputError
+from objnav_jax.maps._frontiers import Frontiers, frontier_cells, frontiers
+from objnav_jax.maps._fusion import batched_fuse, fuse, fuse_reporting
+from objnav_jax.maps._geometry import cell_to_pose_xy, pose_to_cell
+from objnav_jax.maps._images import DEFAULT_PALETTE, Palette, legend, semantic_map_image, value_map_image
+from objnav_jax.maps._planning import (
+    MOVE_FORWARD,
+    STOP,
+    TURN_LEFT,
+    TURN_RIGHT,
     PlannerParams,
     batched_geodesic_distance,
     dilate,
     geodesic_distance,
     mark_collision,
     next_action,
-    traversible,
     traversible_from_masks,
 )
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState, init_map
-from objnav_jax.maps.value import batched_update_value, observed_mask, update_value
+from objnav_jax.maps._spec import MapSpec
+from objnav_jax.maps._state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState, init_map
+from objnav_jax.maps._value import ValueMode, batched_update_value, observed_mask, update_value
 
 __all__ = [
+    # types
+    "Frontiers",
+    "MapInputError",
+    "MapSpec",
+    "MapState",
+    "Palette",
+    "PlannerParams",
+    "ValueMode",
+    # channels of MapState.grid
     "CATEGORY_OFFSET",
     "CURRENT",
     "EXPLORED",
-    "Frontiers",
-    "MapSpec",
-    "MapState",
     "OBSTACLE",
-    "PlannerParams",
     "VISITED",
+    # action codes of next_action
+    "MOVE_FORWARD",
+    "STOP",
+    "TURN_LEFT",
+    "TURN_RIGHT",
+    # ops
     "batched_fuse",
     "batched_geodesic_distance",
     "batched_update_value",
@@ -53,14 +76,15 @@ __all__ = [
     "fuse_reporting",
     "geodesic_distance",
     "init_map",
-    "legend",
     "mark_collision",
     "next_action",
     "observed_mask",
     "pose_to_cell",
-    "semantic_map_image",
-    "traversible",
     "traversible_from_masks",
     "update_value",
+    # images
+    "DEFAULT_PALETTE",
+    "legend",
+    "semantic_map_image",
     "value_map_image",
 ]

@@ -22,6 +22,7 @@ from typing import NamedTuple, Protocol, Sequence
 import numpy as np
 
 from objnav_jax.errors import UserError
+from objnav_jax.maps import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT
 
 __all__ = [
     "ACTION_MOVE_FORWARD",
@@ -37,11 +38,11 @@ __all__ = [
     "StepResult",
 ]
 
-# habitat-lab's ObjectNav action order (HabitatSimActions).
-ACTION_STOP = 0
-ACTION_MOVE_FORWARD = 1
-ACTION_TURN_LEFT = 2
-ACTION_TURN_RIGHT = 3
+# habitat-lab's ObjectNav action order (HabitatSimActions), the codes of the map planner.
+ACTION_STOP = STOP
+ACTION_MOVE_FORWARD = MOVE_FORWARD
+ACTION_TURN_LEFT = TURN_LEFT
+ACTION_TURN_RIGHT = TURN_RIGHT
 ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right")
 
 

@@ -7,8 +7,8 @@ import pytest
 
 from objnav_jax.agent.oracle import LOOKUP_RADIUS_M, OracleSelector, map_cells_to_world
 from objnav_jax.agent.selectors import FrontierInfo, SelectRequest
-from objnav_jax.maps.geometry import pose_to_cell
-from objnav_jax.maps.spec import MapSpec
+from objnav_jax.agent.map_config import map_spec
+from objnav_jax.maps import pose_to_cell
 from objnav_jax.sim import load_episodes
 from objnav_jax.sim.procedural.env import ProceduralEnv
 from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_TURN_LEFT, ACTION_TURN_RIGHT
@@ -31,7 +31,7 @@ def walked():
 
 def test_map_cells_go_back_to_the_simulator_position(walked):
     cfg, env, episodes = walked
-    spec = MapSpec.from_config(cfg)
+    spec = map_spec(cfg)
     cells = np.asarray(pose_to_cell(spec, env.observe().pose))
     for i, ep in enumerate(episodes):
         xz = map_cells_to_world(spec, ep, cells[i : i + 1])[0]
@@ -41,7 +41,7 @@ def test_map_cells_go_back_to_the_simulator_position(walked):
 
 def test_goal_distance_of_the_agent_cell_is_the_metric_field(walked):
     cfg, env, episodes = walked
-    spec = MapSpec.from_config(cfg)
+    spec = map_spec(cfg)
     cells = np.asarray(pose_to_cell(spec, env.observe().pose))
     truth = [env.ground_truth(i).distance_field for i in range(2)]
     oracle = OracleSelector(spec, lambda i: (episodes[i], truth[i]))
@@ -54,7 +54,7 @@ def test_goal_distance_of_the_agent_cell_is_the_metric_field(walked):
 
 def test_oracle_takes_the_frontier_of_least_total_path(walked):
     cfg, env, episodes = walked
-    spec = MapSpec.from_config(cfg)
+    spec = map_spec(cfg)
     here = np.asarray(pose_to_cell(spec, env.observe().pose))[0]
     truth = env.ground_truth(0).distance_field
     oracle = OracleSelector(spec, lambda i: (episodes[0], truth))

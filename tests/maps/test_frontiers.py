@@ -1,4 +1,4 @@
-"""objnav_jax.maps.frontiers against OpenCV (cv2.erode, connectedComponentsWithStats, moments)."""
+"""objnav_jax.maps._frontiers against OpenCV (cv2.erode, connectedComponentsWithStats, moments)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from objnav_jax.errors import UserError
-from objnav_jax.maps.frontiers import _frontier_bits, _tiers, frontier_cells, frontiers
+from objnav_jax.maps import MapInputError, frontier_cells, frontiers
+from objnav_jax.maps._frontiers import _frontier_bits, _tiers  # internals: the bit stream and its tiers
 from tests.maps.synthetic_maps import apartment, explored_from_views
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
@@ -218,11 +218,11 @@ def test_jit_equals_eager_vmap_equals_loop_no_retrace():
 
 def test_bad_input_is_user_error():
     free, explored = random_maps(0, (10, 10))
-    with pytest.raises(UserError):
+    with pytest.raises(MapInputError):
         frontiers(free, explored, max_frontiers=0)
-    with pytest.raises(UserError):
+    with pytest.raises(MapInputError):
         frontiers(free, explored, min_size=0)
-    with pytest.raises(UserError):
+    with pytest.raises(MapInputError):
         frontiers(free, explored, max_frontiers=8, max_cells=4)
-    with pytest.raises(UserError):
+    with pytest.raises(MapInputError):
         frontiers(free[None], explored[None])

@@ -20,11 +20,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
 from reference_fusion import fuse_numpy, synthetic_observation
 
 from objnav_jax.config import load_config
-from objnav_jax.errors import UserError
-from objnav_jax.maps.fusion import batched_fuse, fuse, fuse_reporting, fuse_window
-from objnav_jax.maps.geometry import cell_to_pose_xy, pose_to_cell
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, init_map
+from objnav_jax.agent.map_config import map_spec
+from objnav_jax.maps import (
+    CATEGORY_OFFSET,
+    CURRENT,
+    EXPLORED,
+    OBSTACLE,
+    VISITED,
+    MapInputError,
+    MapSpec,
+    batched_fuse,
+    cell_to_pose_xy,
+    fuse,
+    fuse_reporting,
+    init_map,
+    pose_to_cell,
+)
+from objnav_jax.maps._fusion import fuse_window  # internal: fuse with an explicit window, for comparison
 
 SPEC = MapSpec(rows=240, cols=240, width=64, height=48)
 FUSE = jax.jit(fuse, static_argnums=0)
@@ -36,13 +48,13 @@ def _batch(spec, n, seed, bad=0.02):
 
 
 def test_spec_from_config_and_window():
-    spec = MapSpec.from_config(load_config(None, ["sim.width=640", "sim.height=480"]))
+    spec = map_spec(load_config(None, ["sim.width=640", "sim.height=480"]))
     assert (spec.rows, spec.cols, spec.num_channels, spec.resolution_m) == (600, 600, 20, 0.05)
     # the 79 deg cone to 5 m fits a circle of 5 / (2 cos^2 39.5 deg) = 4.20 m: 2 * 84 + 2 + 4 cells
     assert spec.window_shape == (174, 174)
     assert MapSpec(rows=100, cols=120).window_shape == (100, 120)
     hash(spec)
-    with pytest.raises(UserError, match="min_depth_m"):
+    with pytest.raises(MapInputError, match="min_depth_m"):
         MapSpec(min_depth_m=6.0, max_depth_m=5.0)
 
 

@@ -1,4 +1,4 @@
-"""Map images (objnav_jax.maps.images) and their annotations (objnav_jax.viz)."""
+"""Map images (objnav_jax.maps._images) and their annotations (objnav_jax.viz)."""
 
 from __future__ import annotations
 
@@ -6,19 +6,24 @@ import jax
 import numpy as np
 import pytest
 
-from objnav_jax.categories import CATEGORY_COLORS
+from objnav_jax.categories import CATEGORY_COLORS, MAP_PALETTE
 from objnav_jax.errors import UserError
-from objnav_jax.maps.images import (
-    CURRENT_COLOR,
-    EXPLORED_COLOR,
-    OBSTACLE_COLOR,
-    UNEXPLORED_COLOR,
-    VISITED_COLOR,
+from objnav_jax.maps import (
+    CATEGORY_OFFSET,
+    CURRENT,
+    DEFAULT_PALETTE,
+    EXPLORED,
+    OBSTACLE,
+    VISITED,
+    MapInputError,
     legend,
     semantic_map_image,
     value_map_image,
 )
-from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED
+
+COLOURS = dict(legend(20))
+UNEXPLORED_COLOR, EXPLORED_COLOR = COLOURS["unexplored"], COLOURS["explored"]
+OBSTACLE_COLOR, VISITED_COLOR, CURRENT_COLOR = COLOURS["obstacle"], COLOURS["trajectory"], COLOURS["agent"]
 from objnav_jax.viz import annotate_map, cell_to_pixel, draw_frontiers, legend_strip, pixel_to_cell
 
 
@@ -35,7 +40,7 @@ def _grid():
 
 
 def test_semantic_map_colours_and_paint_order():
-    img = np.asarray(semantic_map_image(_grid()))
+    img = np.asarray(semantic_map_image(_grid(), palette=MAP_PALETTE))
     assert img.dtype == np.uint8 and img.shape == (12, 16, 3)
     expect = {
         (0, 0): UNEXPLORED_COLOR,
@@ -49,9 +54,24 @@ def test_semantic_map_colours_and_paint_order():
     }
     for cell, colour in expect.items():
         assert tuple(img[cell]) == colour, cell
-    np.testing.assert_array_equal(jax.jit(semantic_map_image)(_grid()), img)
-    names = [name for name, _ in legend(20)]
+    jitted = jax.jit(semantic_map_image, static_argnames="palette")
+    np.testing.assert_array_equal(jitted(_grid(), palette=MAP_PALETTE), img)
+    names = [name for name, _ in legend(20, palette=MAP_PALETTE)]
     assert len(names) == 4 + 16 + 1 and names[4] == "chair" and names[-1] == "agent"
+
+
+def test_default_and_short_palettes():
+    """The library's default palette labels categories by number; a shorter palette draws only
+    its categories (the rest stay as the layers below)."""
+    img = np.asarray(semantic_map_image(_grid()))
+    assert tuple(img[3, 3]) == DEFAULT_PALETTE[0][1] and tuple(img[4, 9]) == DEFAULT_PALETTE[5][1]
+    assert legend(20)[4][0] == "category 1"
+    two = (("a", (1, 2, 3)), ("b", (4, 5, 6)))
+    img = np.asarray(semantic_map_image(_grid(), palette=two))
+    assert tuple(img[2, 5]) == (4, 5, 6) and tuple(img[4, 9]) == (1, 2, 3)  # sofa (6) not drawn
+    assert [n for n, _ in legend(20, palette=two)] == ["unexplored", "explored", "obstacle", "trajectory", "a", "b", "agent"]
+    with pytest.raises(MapInputError, match="palette"):
+        semantic_map_image(_grid(), palette=(("a", (300, 0, 0)),))
 
 
 def test_value_heat_map():

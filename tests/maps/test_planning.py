@@ -1,4 +1,4 @@
-"""objnav_jax.maps.planning against scikit-fmm (SemExp's FMMPlanner set-up) and OpenCV."""
+"""objnav_jax.maps._planning against scikit-fmm (SemExp's FMMPlanner set-up) and OpenCV."""
 
 from __future__ import annotations
 
@@ -14,18 +14,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from objnav_jax.agent.map_config import planner_params
 from objnav_jax.config import Config
-from objnav_jax.errors import UserError
-from objnav_jax.maps.planning import (
+from objnav_jax.maps import (
+    MapInputError,
     PlannerParams,
     batched_geodesic_distance,
     dilate,
-    disk_offsets,
     geodesic_distance,
     mark_collision,
     next_action,
     traversible_from_masks,
 )
+from objnav_jax.maps._planning import disk_offsets  # the kernel, checked against skimage's disk
 from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_STOP, ACTION_TURN_LEFT, ACTION_TURN_RIGHT
 from tests.maps.synthetic_maps import apartment, maze, open_map, random_goal
 
@@ -112,7 +113,7 @@ def test_geodesic_jit_eager_vmap_loop_no_retrace():
     for b in range(3):
         np.testing.assert_array_equal(batched[b], np.asarray(counted(trav[b], goal[b])))
     np.testing.assert_array_equal(np.asarray(jax.jit(batched_geodesic_distance)(trav, goal)), batched)
-    with pytest.raises(UserError):
+    with pytest.raises(MapInputError):
         geodesic_distance(trav[0], goal[0][:-1])
 
 
@@ -123,7 +124,7 @@ def test_dilate_equals_cv2(radius):
     for dr, dc in disk_offsets(radius):
         kernel[dr + radius, dc + radius] = 1
     ref = cv2.dilate(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
-    np.testing.assert_array_equal(np.asarray(dilate(mask, radius)), ref.astype(bool))
+    np.testing.assert_array_equal(np.asarray(dilate(mask, radius_cells=radius)), ref.astype(bool))
 
 
 def test_traversible_flags():
@@ -133,9 +134,9 @@ def test_traversible_flags():
     explored[:, :12] = True
     agent = np.zeros_like(obstacle)
     agent[10, 9] = True  # inside the dilated obstacle: still traversible
-    t = np.asarray(traversible_from_masks(obstacle, explored, agent, 2))
+    t = np.asarray(traversible_from_masks(obstacle, explored, agent, dilation_cells=2))
     assert t[10, 9] and not t[10, 11] and not t[8, 10] and t[7, 10] and t[0, 19]
-    t = np.asarray(traversible_from_masks(obstacle, explored, agent, 2, unexplored_traversible=False))
+    t = np.asarray(traversible_from_masks(obstacle, explored, agent, dilation_cells=2, unexplored_traversible=False))
     assert not t[0, 19] and t[0, 0] and t[10, 9]
 
 
@@ -151,12 +152,12 @@ def test_next_action_turns_towards_goal_and_stops():
     goal = np.zeros_like(trav)
     goal[30, 55] = True  # to the right of the agent: +x
     dist = _geo(trav, goal)
-    act = jax.jit(next_action, static_argnums=2)
+    act = jax.jit(next_action, static_argnames="params")
     cases = {0.0: ACTION_MOVE_FORWARD, math.pi / 2: ACTION_TURN_RIGHT, -math.pi / 2: ACTION_TURN_LEFT,
              math.radians(14): ACTION_MOVE_FORWARD, math.radians(-20): ACTION_TURN_LEFT}
     for theta, want in cases.items():
-        assert int(act(dist, pose_of_cell(30.5, 30.5, theta, (60, 60), 0.05), params)) == want, theta
-    assert int(act(dist, pose_of_cell(30.5, 54.5, 1.0, (60, 60), 0.05), params)) == ACTION_STOP
+        assert int(act(dist, pose_of_cell(30.5, 30.5, theta, (60, 60), 0.05), params=params)) == want, theta
+    assert int(act(dist, pose_of_cell(30.5, 54.5, 1.0, (60, 60), 0.05), params=params)) == ACTION_STOP
 
 
 def simulate(trav_true, goal, start, theta, params, steps=400):
@@ -165,12 +166,12 @@ def simulate(trav_true, goal, start, theta, params, steps=400):
     n, m = trav_true.shape
     blocked = np.zeros_like(trav_true)
     row, col = start
-    act_fn = jax.jit(next_action, static_argnums=2)
-    mark_fn = jax.jit(mark_collision, static_argnums=2)
+    act_fn = jax.jit(next_action, static_argnames="params")
+    mark_fn = jax.jit(mark_collision, static_argnames="params")
     for _ in range(steps):
         dist = _geo(trav_true & ~blocked, goal)
         pose = pose_of_cell(row, col, theta, (n, m), params.resolution_m)
-        action = int(act_fn(dist, pose, params))
+        action = int(act_fn(dist, pose, params=params))
         if action == ACTION_STOP:
             return (row, col), action
         if action == ACTION_TURN_LEFT:
@@ -184,14 +185,14 @@ def simulate(trav_true, goal, start, theta, params, steps=400):
             if all(0 <= r < n and 0 <= c < m and trav_true[int(r), int(c)] for r, c in path):
                 row, col = nr, nc
             else:
-                blocked = np.asarray(mark_fn(blocked, pose, params))
+                blocked = np.asarray(mark_fn(blocked, pose, params=params))
     return (row, col), action
 
 
 def test_agent_reaches_goal_through_doors():
     rng = np.random.default_rng(11)
     trav = apartment(rng, *_SHAPE, min_room=30, door=12, furniture=0)
-    free = np.asarray(traversible_from_masks(~trav, trav, np.zeros_like(trav), 2))
+    free = np.asarray(traversible_from_masks(~trav, trav, np.zeros_like(trav), dilation_cells=2))
     cells = np.argwhere(free)
     start = cells[0] + 0.5
     goal = np.zeros_like(trav)
@@ -204,9 +205,9 @@ def test_agent_reaches_goal_through_doors():
 
 def test_mark_collision_patch_in_front():
     params = PlannerParams(collision_ahead_cells=3, collision_length_cells=2, collision_width_cells=3)
-    assert PlannerParams.from_config(Config()).collision_length_cells == 5
+    assert planner_params(Config()).collision_length_cells == 5
     blocked = np.zeros((20, 20), bool)
-    up = np.asarray(mark_collision(blocked, pose_of_cell(10.5, 10.5, math.pi / 2, (20, 20), 0.05), params))
+    up = np.asarray(mark_collision(blocked, pose_of_cell(10.5, 10.5, math.pi / 2, (20, 20), 0.05), params=params))
     np.testing.assert_array_equal(np.argwhere(up), [[6, 9], [6, 10], [6, 11], [7, 9], [7, 10], [7, 11]])
-    edge = np.asarray(mark_collision(blocked, pose_of_cell(0.5, 0.5, math.pi / 2, (20, 20), 0.05), params))
+    edge = np.asarray(mark_collision(blocked, pose_of_cell(0.5, 0.5, math.pi / 2, (20, 20), 0.05), params=params))
     assert not edge.any()  # all in front lies outside the map

@@ -18,12 +18,10 @@ from hypothesis import strategies as st
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
 from reference_fusion import synthetic_observation, view_cone_numpy
 
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import init_map
-from objnav_jax.maps.value import batched_update_value, observed_mask, update_value
+from objnav_jax.maps import MapSpec, batched_update_value, init_map, observed_mask, update_value
 
 SPEC = MapSpec(rows=240, cols=240, width=64, height=48)
-UPDATE = jax.jit(update_value, static_argnums=(0, 6))
+UPDATE = jax.jit(update_value, static_argnums=0, static_argnames="mode")
 
 
 def _numpy_update(spec, value, conf, score, depth, pose, decay, mode):
@@ -51,7 +49,7 @@ def test_matches_numpy_over_steps(mode):
         depth, _, pose = synthetic_observation(SPEC, rng)
         pose[:2] *= 0.2  # stay close so the cones overlap
         score = float(rng.uniform(0.1, 0.9))
-        state = UPDATE(SPEC, state, score, depth, pose, 0.1, mode)
+        state = UPDATE(SPEC, state, score, depth, pose, 0.1, mode=mode)
         value, conf, seen = _numpy_update(SPEC, value, conf, score, depth, pose, 0.1, mode)
         mask = np.asarray(observed_mask(SPEC, depth, pose))
         assert (mask != seen).sum() <= 0.002 * seen.sum(), "observed cones differ"
@@ -83,15 +81,15 @@ def test_occluded_cells_are_not_observed():
 def test_decay_formula_and_bad_inputs():
     depth = _wall(SPEC, 3.0)
     pose = np.zeros(3, np.float32)
-    s1 = UPDATE(SPEC, init_map(SPEC), 0.5, depth, pose, 0.2, "decay")
-    s2 = UPDATE(SPEC, s1, 0.25, depth, pose, 0.2, "decay")
+    s1 = UPDATE(SPEC, init_map(SPEC), 0.5, depth, pose, 0.2, mode="decay")
+    s2 = UPDATE(SPEC, s1, 0.25, depth, pose, 0.2, mode="decay")
     cell = (SPEC.rows // 2, SPEC.cols // 2 + 20)
     assert float(s2.value[cell]) == pytest.approx(0.25 + 0.8 * 0.5)
-    s3 = UPDATE(SPEC, s2, float("nan"), depth, pose, 0.2, "decay")  # NaN score: decay only
+    s3 = UPDATE(SPEC, s2, float("nan"), depth, pose, 0.2, mode="decay")  # NaN score: decay only
     assert float(s3.value[cell]) == pytest.approx(0.8 * (0.25 + 0.8 * 0.5))
     bad = np.full_like(depth, np.nan)
     for mode in ("decay", "confidence"):
-        out = UPDATE(SPEC, s2, 0.7, bad, pose, 0.2, mode)
+        out = UPDATE(SPEC, s2, 0.7, bad, pose, 0.2, mode=mode)
         assert np.isfinite(np.asarray(out.value)).all() and np.isfinite(np.asarray(out.confidence)).all()
         if mode == "decay":
             np.testing.assert_allclose(out.value, 0.8 * np.asarray(s2.value), rtol=1e-6)
@@ -107,7 +105,7 @@ def test_batched_equals_loop_jit_equals_eager_no_retrace():
 
     for mode in ("decay", "confidence"):
         states = states_fresh()
-        batched = batched_update_value(SPEC, states, score, depth, pose, 0.1, mode)
+        batched = batched_update_value(SPEC, states, score, depth, pose, 0.1, mode=mode)
         single = jax.jit(partial(update_value, SPEC, mode=mode))
         for i in range(3):
             one = single(init_map(SPEC), score[i], depth[i], pose[i], 0.1)
@@ -116,7 +114,7 @@ def test_batched_equals_loop_jit_equals_eager_no_retrace():
             np.testing.assert_allclose(batched.confidence[i], one.confidence, atol=1e-5)
         shared = jax.vmap(partial(update_value, SPEC, mode=mode), in_axes=(0, 0, 0, 0, None))
         np.testing.assert_allclose(shared(states_fresh(), score, depth, pose, 0.1).value, batched.value, atol=1e-5)
-        eager = update_value(SPEC, init_map(SPEC), score[0], depth[0], pose[0], 0.1, mode)
+        eager = update_value(SPEC, init_map(SPEC), score[0], depth[0], pose[0], 0.1, mode=mode)
         np.testing.assert_allclose(eager.value, single(init_map(SPEC), score[0], depth[0], pose[0], 0.1).value, atol=1e-5)
 
     @jax.jit
@@ -141,8 +139,8 @@ def test_property_finite_and_bounded(pose, seed, score, mode):
     bad = rng.random(depth.shape) < 0.3
     depth[bad] = rng.choice(np.array([0.0, np.nan, np.inf, -1.0], np.float32), int(bad.sum()))
     pose = np.array(pose, np.float32)
-    first = UPDATE(SPEC, init_map(SPEC), 0.5, *_room(rng), 0.1, mode)
-    out = UPDATE(SPEC, first, score, depth, pose, 0.1, mode)
+    first = UPDATE(SPEC, init_map(SPEC), 0.5, *_room(rng), 0.1, mode=mode)
+    out = UPDATE(SPEC, first, score, depth, pose, 0.1, mode=mode)
     value, conf = np.asarray(out.value), np.asarray(out.confidence)
     assert np.isfinite(value).all() and np.isfinite(conf).all()
     assert (conf >= 0).all() and (conf <= 1 + 1e-6).all()

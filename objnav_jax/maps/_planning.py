@@ -20,23 +20,27 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from objnav_jax.errors import UserError
+from objnav_jax.maps._checks import MapInputError, check_array, check_int
+from objnav_jax.maps._geometry import grid_pose_to_cell
 
 __all__ = [
     "DEFAULT_MAX_ROUNDS",
+    "MOVE_FORWARD",
     "PlannerParams",
+    "STOP",
+    "TURN_LEFT",
+    "TURN_RIGHT",
     "batched_geodesic_distance",
     "dilate",
     "disk_offsets",
     "geodesic_distance",
     "mark_collision",
     "next_action",
-    "traversible",
     "traversible_from_masks",
 ]
 
-# Actions (habitat-lab's order, as objnav_jax.sim.types; maps imports only jax and numpy).
-_STOP, _MOVE_FORWARD, _TURN_LEFT, _TURN_RIGHT = 0, 1, 2, 3
+# The action codes of next_action: habitat-lab's ObjectNav order (objnav_jax.sim uses these).
+STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
 
 # Stand-in for +inf inside the sweeps: keeps the quadratic update free of inf - inf.
 _BIG = np.float32(1e10)
@@ -63,14 +67,21 @@ def _shift(x: jnp.ndarray, dr: int, dc: int, fill) -> jnp.ndarray:
     return jax.lax.slice(pad, (abs(dr) - dr, abs(dc) - dc), (abs(dr) - dr + n, abs(dc) - dc + m))
 
 
-def dilate(mask: jnp.ndarray, radius_cells: int) -> jnp.ndarray:
+_GRID = (("N", None), ("M", None))
+
+
+def _same_grid(of) -> tuple[tuple[str, int], tuple[str, int]]:
+    n, m = np.shape(of)
+    return ("N", n), ("M", m)
+
+
+def dilate(mask: jnp.ndarray, *, radius_cells: int) -> jnp.ndarray:
     """bool [N, M] -> bool [N, M]: binary dilation by the disk of ``radius_cells`` (static int).
 
     Equals ``cv2.dilate(mask, disk(r))`` with a zero border. Runs as r horizontal dilations
     reused by the 2r + 1 rows of the disk (4r + 1 shifted ORs instead of (2r + 1)^2)."""
-    r = int(radius_cells)
-    if r < 0:
-        raise UserError(f"dilate: radius_cells must be >= 0, got {radius_cells}")
+    r = check_int("dilate", "radius_cells", radius_cells, 0)
+    check_array("dilate", "mask", mask, _GRID, "mask")
     mask = jnp.asarray(mask, jnp.bool_)
     if r == 0:
         return mask
@@ -89,6 +100,7 @@ def traversible_from_masks(
     obstacle: jnp.ndarray,
     explored: jnp.ndarray,
     agent: jnp.ndarray,
+    *,
     dilation_cells: int,
     unexplored_traversible: bool = True,
 ) -> jnp.ndarray:
@@ -100,20 +112,13 @@ def traversible_from_masks(
 
     Free = not a dilated obstacle (and explored unless ``unexplored_traversible``); the agent's
     cells are always traversible."""
-    free = ~dilate(jnp.asarray(obstacle, jnp.bool_), dilation_cells)
+    check_array("traversible_from_masks", "obstacle", obstacle, _GRID, "mask")
+    check_array("traversible_from_masks", "explored", explored, _same_grid(obstacle), "mask")
+    check_array("traversible_from_masks", "agent", agent, _same_grid(obstacle), "mask")
+    free = ~dilate(jnp.asarray(obstacle, jnp.bool_), radius_cells=dilation_cells)
     if not unexplored_traversible:
         free = free & jnp.asarray(explored, jnp.bool_)
     return free | jnp.asarray(agent, jnp.bool_)
-
-
-def traversible(spec, state, dilation_cells: int, unexplored_traversible: bool = True) -> jnp.ndarray:
-    """bool [N, M] of a ``MapState`` (grid channels 0 obstacle, 1 explored, 2 current location).
-
-    ``spec`` (the MapSpec) is accepted for the contract's signature; the sizes come from
-    ``state.grid``. See :func:`traversible_from_masks`."""
-    del spec
-    grid = state.grid
-    return traversible_from_masks(grid[0] > 0, grid[1] > 0, grid[2] > 0, dilation_cells, unexplored_traversible)
 
 
 # ----------------------------------------------------------------------------- geodesic distance
@@ -192,6 +197,7 @@ def _sweep(values: jnp.ndarray, active: jnp.ndarray, masks, reverse: bool, unrol
 def geodesic_distance(
     traversible: jnp.ndarray,
     goal: jnp.ndarray,
+    *,
     max_rounds: int = DEFAULT_MAX_ROUNDS,
     unroll: int = 1,
 ) -> jnp.ndarray:
@@ -211,10 +217,12 @@ def geodesic_distance(
     (the other two sweep orders come next). Every update reads all four neighbours and only
     lowers values, so a sweep that lowers nothing has reached the fixed point: the loop
     (``lax.while_loop``) ends there, or after ``max_rounds`` rounds."""
+    check_array("geodesic_distance", "traversible", traversible, _GRID, "mask")
+    check_array("geodesic_distance", "goal", goal, _same_grid(traversible), "mask")
+    check_int("geodesic_distance", "max_rounds", max_rounds, 1)
+    check_int("geodesic_distance", "unroll", unroll, 1)
     trav = jnp.asarray(traversible, jnp.bool_)
     goal = jnp.asarray(goal, jnp.bool_)
-    if trav.ndim != 2 or trav.shape != goal.shape:
-        raise UserError(f"geodesic_distance: need two [N, M] grids, got {trav.shape} and {goal.shape}")
     n, m = trav.shape
     grid_of_a, flip, a_of_grid = _cyclic_tables(n, m)
     active = (trav & ~goal).reshape(-1)[grid_of_a]
@@ -243,15 +251,18 @@ def geodesic_distance(
 
 
 def batched_geodesic_distance(
-    traversible: jnp.ndarray, goal: jnp.ndarray, max_rounds: int = DEFAULT_MAX_ROUNDS
+    traversible: jnp.ndarray, goal: jnp.ndarray, *, max_rounds: int = DEFAULT_MAX_ROUNDS
 ) -> jnp.ndarray:
     """f32 [B, N, M] of bool [B, N, M] inputs: :func:`geodesic_distance` per map (jittable).
 
     The batching choice lives here: on a CPU the maps are solved one after another
     (``lax.map``: each stops at its own fixed point and stays in cache, ~1.9x vmap at B = 8 on
     2 cores); on an accelerator they are vmapped (the loop runs to the slowest map's round)."""
+    check_array("batched_geodesic_distance", "traversible", traversible, (("B", None), *_GRID), "mask")
+    check_array("batched_geodesic_distance", "goal", goal, tuple(zip("BNM", np.shape(traversible))), "mask")
+
     def one(args):
-        return geodesic_distance(args[0], args[1], max_rounds)
+        return geodesic_distance(args[0], args[1], max_rounds=max_rounds)
 
     if jax.default_backend() == "cpu":
         return jax.lax.map(one, (traversible, goal))
@@ -288,33 +299,19 @@ class PlannerParams:
 
     def __post_init__(self) -> None:
         if self.resolution_m <= 0.0 or self.step_cells < 1 or self.turn_angle_deg <= 0.0:
-            raise UserError("PlannerParams: need resolution_m > 0, step_cells >= 1 and turn_angle_deg > 0")
+            raise MapInputError("PlannerParams: need resolution_m > 0, step_cells >= 1 and turn_angle_deg > 0")
         if self.collision_length_cells < 1 or self.collision_width_cells < 1 or self.collision_ahead_cells < 0:
-            raise UserError("PlannerParams: the collision patch needs length, width >= 1 and ahead >= 0")
-
-    @classmethod
-    def from_config(cls, cfg, stop_distance_m: float | None = None) -> PlannerParams:
-        """Params of an objnav_jax.config.Config (sim step and turn, map resolution);
-        ``stop_distance_m`` defaults to ``cfg.agent.stop_distance_m``."""
-        res = cfg.map.resolution_m
-        stop = cfg.agent.stop_distance_m if stop_distance_m is None else stop_distance_m
-        step = max(1, round(cfg.sim.forward_step_m / res))
-        return cls(
-            resolution_m=res,
-            step_cells=step,
-            turn_angle_deg=cfg.sim.turn_angle_deg,
-            stop_radius_cells=stop / res,
-            collision_length_cells=step,
-        )
+            raise MapInputError("PlannerParams: the collision patch needs length, width >= 1 and ahead >= 0")
 
 
-def _pose_cell(pose: jnp.ndarray, shape: tuple[int, int], resolution_m: float) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """pose f32 [3] -> (row, col) float cells of the contract's map frame."""
-    n, m = shape
-    return n // 2 - pose[1] / resolution_m, m // 2 + pose[0] / resolution_m
+def _check_plan_inputs(op: str, grid, grid_name: str, pose, params) -> None:
+    check_array(op, grid_name, grid, _GRID, "number" if grid_name == "dist" else "mask")
+    check_array(op, "pose", pose, (("3", 3),), "number")
+    if not isinstance(params, PlannerParams):
+        raise MapInputError(f"{op}: params must be a PlannerParams, got {type(params).__name__}")
 
 
-def next_action(dist: jnp.ndarray, pose: jnp.ndarray, params: PlannerParams) -> jnp.ndarray:
+def next_action(dist: jnp.ndarray, pose: jnp.ndarray, *, params: PlannerParams) -> jnp.ndarray:
     """i32 []: STOP, MOVE_FORWARD, TURN_LEFT or TURN_RIGHT towards the goal of ``dist``.
 
     dist    f32 [N, M] geodesic distance to the goal in cells (inf unreachable)
@@ -327,10 +324,11 @@ def next_action(dist: jnp.ndarray, pose: jnp.ndarray, params: PlannerParams) -> 
     ``stop_radius_cells``; otherwise turn towards the short-term goal's centre when it is more
     than half a turn off the heading (left for a counter-clockwise angle), else move forward.
     With no disk cell lower than the agent's own (no way on), turn left to look around."""
+    _check_plan_inputs("next_action", dist, "dist", pose, params)
     dist = jnp.asarray(dist, jnp.float32)
     pose = jnp.asarray(pose, jnp.float32)
     n, m = dist.shape
-    row, col = _pose_cell(pose, (n, m), params.resolution_m)
+    row, col = grid_pose_to_cell((n, m), params.resolution_m, pose)
     ri = jnp.clip(jnp.floor(row).astype(jnp.int32), 0, n - 1)
     ci = jnp.clip(jnp.floor(col).astype(jnp.int32), 0, m - 1)
     offs = np.asarray(disk_offsets(params.step_cells), np.int32)  # [P, 2]
@@ -349,13 +347,13 @@ def next_action(dist: jnp.ndarray, pose: jnp.ndarray, params: PlannerParams) -> 
     rel = jnp.mod(bearing - pose[2] + jnp.pi, 2.0 * jnp.pi) - jnp.pi
     half_turn = math.radians(params.turn_angle_deg) / 2.0
     steer = jnp.where(
-        rel > half_turn, _TURN_LEFT, jnp.where(rel < -half_turn, _TURN_RIGHT, _MOVE_FORWARD)
+        rel > half_turn, TURN_LEFT, jnp.where(rel < -half_turn, TURN_RIGHT, MOVE_FORWARD)
     )
-    action = jnp.where(progress, steer, _TURN_LEFT)
-    return jnp.where(here <= params.stop_radius_cells, _STOP, action).astype(jnp.int32)
+    action = jnp.where(progress, steer, TURN_LEFT)
+    return jnp.where(here <= params.stop_radius_cells, STOP, action).astype(jnp.int32)
 
 
-def mark_collision(blocked: jnp.ndarray, pose: jnp.ndarray, params: PlannerParams) -> jnp.ndarray:
+def mark_collision(blocked: jnp.ndarray, pose: jnp.ndarray, *, params: PlannerParams) -> jnp.ndarray:
     """bool [N, M]: ``blocked`` with the patch in front of the agent set (a blocked forward).
 
     blocked  bool [N, M] collision map; as SemExp, clear it from the traversible map after the
@@ -364,10 +362,11 @@ def mark_collision(blocked: jnp.ndarray, pose: jnp.ndarray, params: PlannerParam
 
     The patch: cells at ``ahead + k`` cells along the heading (k < length) and ``w - width // 2``
     cells to the side (w < width), as SemExp marks collisions; cells outside the map are dropped."""
+    _check_plan_inputs("mark_collision", blocked, "blocked", pose, params)
     blocked = jnp.asarray(blocked, jnp.bool_)
     pose = jnp.asarray(pose, jnp.float32)
     n, m = blocked.shape
-    row, col = _pose_cell(pose, (n, m), params.resolution_m)
+    row, col = grid_pose_to_cell((n, m), params.resolution_m, pose)
     fwd = np.arange(params.collision_length_cells, dtype=np.float32) + params.collision_ahead_cells
     side = np.arange(params.collision_width_cells, dtype=np.float32) - params.collision_width_cells // 2
     f, s = (a.reshape(-1) for a in np.meshgrid(fwd, side, indexing="ij"))

@@ -32,10 +32,11 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from objnav_jax.maps.batching import with_batch_axis
-from objnav_jax.maps.geometry import column_free_depth, pixel_rays, pose_to_cell, view_cone, window_origin
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState
+from objnav_jax.maps._batching import with_batch_axis
+from objnav_jax.maps._checks import check_array, check_batch
+from objnav_jax.maps._geometry import column_free_depth, pixel_rays, pose_to_cell, view_cone, window_origin
+from objnav_jax.maps._spec import MapSpec
+from objnav_jax.maps._state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState, check_spec, check_state
 
 __all__ = ["Splat", "batched_fuse", "fuse", "fuse_reporting", "fuse_window", "merge_window", "window_update"]
 
@@ -172,6 +173,15 @@ def _fuse_for(spec: MapSpec):
     return one
 
 
+def _check_observation(op: str, spec: MapSpec, state, depth, semantic, pose) -> None:
+    check_spec(op, spec)
+    check_state(op, spec, state)
+    image = (("H", spec.height), ("W", spec.width))
+    check_array(op, "depth", depth, image, "float")
+    check_array(op, "semantic", semantic, image, "int")
+    check_array(op, "pose", pose, (("3", 3),), "number")
+
+
 def fuse(spec: MapSpec, state: MapState, depth: jnp.ndarray, semantic: jnp.ndarray, pose: jnp.ndarray) -> MapState:
     """Fuse one observation into one environment's map.
 
@@ -181,6 +191,7 @@ def fuse(spec: MapSpec, state: MapState, depth: jnp.ndarray, semantic: jnp.ndarr
     Under ``jax.vmap`` it runs as a ``fori_loop`` of in-place window updates over the batch
     (a custom batching rule): on CPU 3-5x faster than vmapping the window slice / update,
     which become batched gathers and scatters (docs/maps-fusion.md). Not differentiable."""
+    _check_observation("fuse", spec, state, depth, semantic, pose)
     depth = jnp.asarray(depth, jnp.float32)
     semantic = jnp.asarray(semantic, jnp.int32)
     return _fuse_for(spec)(state, depth, semantic, jnp.asarray(pose, jnp.float32))
@@ -196,6 +207,7 @@ def fuse_reporting(
     Per-step facts (a category seen, the explored extent) can be read from ``new``: reading the
     fused window back out of the grid makes XLA:CPU copy the whole donated grid (~1.5 ms for
     20 x 600 x 600). Reading a few cells of the returned grid is fine."""
+    _check_observation("fuse_reporting", spec, state, depth, semantic, pose)
     origin, new = window_update(spec, jnp.asarray(depth, jnp.float32), jnp.asarray(semantic, jnp.int32),
                                 jnp.asarray(pose, jnp.float32), spec.window_shape, "set")
     return state._replace(grid=merge_window(state.grid, (), origin, new)), origin, new
@@ -207,4 +219,5 @@ def batched_fuse(
 ) -> MapState:
     """Fuse a batch: states with a leading [B] axis, depth f32 [B, H, W], semantic i32 [B, H, W],
     pose f32 [B, 3]. ``jax.vmap(fuse)`` in one jitted call; ``states`` is donated."""
+    check_batch("batched_fuse", states_grid=states.grid, depth=depth, semantic=semantic, pose=pose)
     return jax.vmap(partial(fuse, spec))(states, depth, semantic, pose)

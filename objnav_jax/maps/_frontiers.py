@@ -29,8 +29,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from objnav_jax.errors import UserError
-from objnav_jax.maps.batching import with_batch_axis
+from objnav_jax.maps._batching import with_batch_axis
+from objnav_jax.maps._checks import check_array, check_int
 
 __all__ = ["DEFAULT_MAX_CELLS", "Frontiers", "frontier_cells", "frontiers"]
 
@@ -59,10 +59,16 @@ class Frontiers(NamedTuple):
     num_cells: jnp.ndarray
 
 
+def _check_grids(op: str, free, explored) -> None:
+    check_array(op, "free", free, (("N", None), ("M", None)), "mask")
+    check_array(op, "explored", explored, (("N", np.shape(free)[0]), ("M", np.shape(free)[1])), "mask")
+
+
 def frontier_cells(free: jnp.ndarray, explored: jnp.ndarray) -> jnp.ndarray:
     """bool [N, M]: explored free cells with an unexplored 8-neighbour (outside counts as explored).
 
     free, explored  bool [N, M]. Equals ``free & explored & ~cv2.erode(explored, ones(3, 3))``."""
+    _check_grids("frontier_cells", free, explored)
     explored = jnp.asarray(explored, jnp.bool_)
     free = jnp.asarray(free, jnp.bool_)
     pad = jnp.pad(explored, 1, constant_values=True)
@@ -152,12 +158,10 @@ def _truncate(bits: jnp.ndarray, running: jnp.ndarray, keep: int) -> jnp.ndarray
 
 
 def _check(max_frontiers: int, min_size: int, max_cells: int) -> None:
-    if not 1 <= max_frontiers <= max_cells:
-        raise UserError(f"frontiers: need 1 <= max_frontiers <= max_cells, got {max_frontiers}, {max_cells}")
-    if min_size < 1:
-        raise UserError(f"frontiers: min_size must be >= 1, got {min_size}")
-    if max_cells > 46340:  # the sort key size * capacity + index must fit int32
-        raise UserError(f"frontiers: max_cells must be <= 46340, got {max_cells}")
+    # max_cells <= 46340: the sort key size * capacity + index must fit int32
+    max_cells = check_int("frontiers", "max_cells", max_cells, 1, 46340)
+    check_int("frontiers", "max_frontiers", max_frontiers, 1, max_cells)
+    check_int("frontiers", "min_size", min_size, 1)
 
 
 def _links(
@@ -334,8 +338,7 @@ def frontiers(
     Under ``jax.vmap`` the maps after the erosion run one by one (a custom batching rule,
     ``lax.map``); not differentiable."""
     _check(max_frontiers, min_size, max_cells)
-    if jnp.ndim(free) != 2 or jnp.shape(free) != jnp.shape(explored):
-        raise UserError(f"frontiers: need two [N, M] grids, got {jnp.shape(free)} and {jnp.shape(explored)}")
+    _check_grids("frontiers", free, explored)
     free = jnp.asarray(free, jnp.bool_)
     explored = jnp.asarray(explored, jnp.bool_)
     return _frontiers_for(max_frontiers, min_size, max_cells)(free, explored)

@@ -10,24 +10,32 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from objnav_jax.maps.spec import MapSpec
+from objnav_jax.maps._checks import check_array
+from objnav_jax.maps._spec import MapSpec
 
 __all__ = [
     "cell_to_pose_xy",
     "column_free_depth",
     "intrinsics",
     "pixel_rays",
+    "grid_pose_to_cell",
     "pose_to_cell",
     "view_cone",
     "window_origin",
 ]
 
 
+def grid_pose_to_cell(shape: tuple[int, int], resolution_m: float, pose: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """The one pose -> cell conversion: f32 [..., >=2] (x, y, ...) metres on a map of ``shape``
+    (N, M) cells of ``resolution_m`` -> (row, col) f32 [...] float cells (origin at (N // 2, M // 2))."""
+    pose = jnp.asarray(pose, jnp.float32)
+    return shape[0] // 2 - pose[..., 1] / resolution_m, shape[1] // 2 + pose[..., 0] / resolution_m
+
+
 def pose_to_cell(spec: MapSpec, pose: jnp.ndarray) -> jnp.ndarray:
     """f32 [..., 3] (x, y, theta) in the episode frame -> f32 [..., 2] (row, col), float cells."""
-    pose = jnp.asarray(pose, jnp.float32)
-    row = spec.rows // 2 - pose[..., 1] / spec.resolution_m
-    col = spec.cols // 2 + pose[..., 0] / spec.resolution_m
+    check_array("pose_to_cell", "pose", pose, (("3", 3),), "number", leading=True)
+    row, col = grid_pose_to_cell((spec.rows, spec.cols), spec.resolution_m, pose)
     return jnp.stack([row, col], axis=-1).astype(jnp.float32)
 
 
@@ -35,6 +43,7 @@ def cell_to_pose_xy(spec: MapSpec, cell: jnp.ndarray) -> jnp.ndarray:
     """f32 [..., 2] (row, col) float cells -> f32 [..., 2] (x, y) metres in the episode frame.
 
     Inverse of :func:`pose_to_cell`; pass ``index + 0.5`` for the centre of an integer cell."""
+    check_array("cell_to_pose_xy", "cell", cell, (("2", 2),), "number", leading=True)
     cell = jnp.asarray(cell, jnp.float32)
     x = (cell[..., 1] - spec.cols // 2) * spec.resolution_m
     y = (spec.rows // 2 - cell[..., 0]) * spec.resolution_m

@@ -29,10 +29,11 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from objnav_jax.maps.batching import with_batch_axis
-from objnav_jax.maps.geometry import column_free_depth, view_cone, window_origin
-from objnav_jax.maps.spec import MapSpec
-from objnav_jax.maps.state import MapState
+from objnav_jax.maps._batching import with_batch_axis
+from objnav_jax.maps._checks import MapInputError, check_array, check_batch, check_unit_interval
+from objnav_jax.maps._geometry import column_free_depth, view_cone, window_origin
+from objnav_jax.maps._spec import MapSpec
+from objnav_jax.maps._state import MapState, check_spec, check_state
 
 __all__ = [
     "ValueMode",
@@ -57,8 +58,17 @@ def observed_cone(spec: MapSpec, depth: jnp.ndarray, pose: jnp.ndarray) -> tuple
     return origin, seen, angle
 
 
+def _check_view(op: str, spec: MapSpec, depth, pose) -> None:
+    check_spec(op, spec)
+    check_array(op, "depth", depth, (("H", spec.height), ("W", spec.width)), "float")
+    check_array(op, "pose", pose, (("3", 3),), "number")
+
+
 def observed_mask(spec: MapSpec, depth: jnp.ndarray, pose: jnp.ndarray) -> jnp.ndarray:
-    """bool [N, M]: the observed cells of :func:`observed_cone` placed on the whole map."""
+    """bool [N, M]: the observed cells of :func:`observed_cone` placed on the whole map.
+
+    depth f32 [H, W] z-depth (m), pose f32 [3] (x, y, theta) in the episode frame."""
+    _check_view("observed_mask", spec, depth, pose)
     origin, seen, _ = observed_cone(spec, depth, pose)
     full = jnp.zeros((spec.rows, spec.cols), jnp.bool_)
     return lax.dynamic_update_slice(full, seen, (origin[0], origin[1]))
@@ -142,6 +152,7 @@ def update_value(
     depth: jnp.ndarray,
     pose: jnp.ndarray,
     decay: jnp.ndarray,
+    *,
     mode: ValueMode = "decay",
 ) -> MapState:
     """One value-map update of one environment.
@@ -151,17 +162,24 @@ def update_value(
     Under ``jax.vmap`` it runs as one batched decay plus a ``fori_loop`` of in-place window
     updates (a custom batching rule, 2-4x plain vmap on CPU at batch 8-32). Not differentiable."""
     if mode not in ("decay", "confidence"):
-        raise ValueError(f"update_value: unknown mode {mode!r} (decay, confidence)")
+        raise MapInputError(f"update_value: unknown mode {mode!r} (decay, confidence)")
+    _check_view("update_value", spec, depth, pose)
+    check_state("update_value", spec, state)
+    check_array("update_value", "score", score, (), "number")
+    check_array("update_value", "decay", decay, (), "number")
+    check_unit_interval("update_value", "decay", decay)
     f32 = partial(jnp.asarray, dtype=jnp.float32)
     return _update_for(spec, mode)(state, f32(score), f32(depth), f32(pose), f32(decay))
 
 
-@partial(jax.jit, static_argnums=(0, 6), donate_argnums=1)
+@partial(jax.jit, static_argnums=0, static_argnames="mode", donate_argnums=1)
 def batched_update_value(
-    spec: MapSpec, states: MapState, score, depth, pose, decay, mode: ValueMode = "decay"
+    spec: MapSpec, states: MapState, score, depth, pose, decay, *, mode: ValueMode = "decay"
 ) -> MapState:
     """:func:`update_value` over a batch: states [B, ...], score f32 [B], depth f32 [B, H, W],
     pose f32 [B, 3], decay f32 [] or [B]. ``jax.vmap(update_value)`` in one jitted call
     (``mode`` static); ``states`` is donated."""
+    check_batch("batched_update_value", states_value=states.value, score=score, depth=depth, pose=pose)
+    check_unit_interval("batched_update_value", "decay", decay)
     decay = jnp.broadcast_to(jnp.asarray(decay, jnp.float32), jnp.shape(score))
     return jax.vmap(partial(update_value, spec, mode=mode))(states, score, depth, pose, decay)

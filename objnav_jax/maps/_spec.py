@@ -4,12 +4,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
-from objnav_jax.errors import UserError
-
-if TYPE_CHECKING:
-    from objnav_jax.config import Config
+from objnav_jax.maps._checks import MapInputError
 
 __all__ = ["MapSpec"]
 
@@ -49,39 +45,19 @@ class MapSpec:
 
     def __post_init__(self) -> None:
         if self.rows < 8 or self.cols < 8:
-            raise UserError(f"MapSpec: map of {self.rows} x {self.cols} cells is too small (>= 8 x 8)")
+            raise MapInputError(f"MapSpec: map of {self.rows} x {self.cols} cells is too small (>= 8 x 8)")
         if self.width < 1 or self.height < 1:
-            raise UserError(f"MapSpec: camera image {self.width} x {self.height} must be positive")
+            raise MapInputError(f"MapSpec: camera image {self.width} x {self.height} must be positive")
         if not 0.0 < self.hfov_deg < 180.0:
-            raise UserError(f"MapSpec: hfov_deg {self.hfov_deg} must be in (0, 180)")
+            raise MapInputError(f"MapSpec: hfov_deg {self.hfov_deg} must be in (0, 180)")
         if not 0.0 <= self.min_depth_m < self.max_depth_m:
-            raise UserError("MapSpec: need 0 <= min_depth_m < max_depth_m")
+            raise MapInputError("MapSpec: need 0 <= min_depth_m < max_depth_m")
         if self.obstacle_min_height_m >= self.obstacle_max_height_m:
-            raise UserError("MapSpec: obstacle_min_height_m must be below obstacle_max_height_m")
+            raise MapInputError("MapSpec: obstacle_min_height_m must be below obstacle_max_height_m")
         if self.num_channels < 5:
-            raise UserError(f"MapSpec: num_channels {self.num_channels} leaves no category channel")
+            raise MapInputError(f"MapSpec: num_channels {self.num_channels} leaves no category channel")
         if self.resolution_m <= 0.0:
-            raise UserError(f"MapSpec: resolution_m {self.resolution_m} must be positive")
-
-    @classmethod
-    def from_config(cls, cfg: Config) -> MapSpec:
-        """The spec of ``cfg.map`` and ``cfg.sim``."""
-        m, s = cfg.map, cfg.sim
-        return cls(
-            rows=m.size_cells,
-            cols=m.size_cells,
-            resolution_m=m.resolution_m,
-            num_channels=m.num_channels,
-            width=s.width,
-            height=s.height,
-            hfov_deg=s.hfov_deg,
-            camera_height_m=s.camera_height_m,
-            min_depth_m=s.min_depth_m,
-            max_depth_m=s.max_depth_m,
-            obstacle_min_height_m=m.obstacle_min_height_m,
-            obstacle_max_height_m=m.obstacle_max_height_m,
-            explored_radius_m=m.explored_radius_m,
-        )
+            raise MapInputError(f"MapSpec: resolution_m {self.resolution_m} must be positive")
 
     # ------------------------------------------------------------------ derived sizes
 
