@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from objnav_jax.errors import UserError
+from objnav_jax.extras import require
 from objnav_jax.eval.termination import EXIT_TERMINATED, Terminated
 
 __all__ = ["main"]
@@ -84,6 +85,7 @@ def _run(args: argparse.Namespace) -> int:
 
             require_habitat_sim()
         if args.ray or args.ray_address:
+            require("ray", "ray", purpose="--ray")
             from objnav_jax_workers.driver import run_distributed
 
             summary = run_distributed(cfg, Path(args.out), resume=args.resume)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from objnav_jax.errors import UserError
+from objnav_jax.extras import require
 
 __all__ = ["BUNDLED_MINILM", "SentenceEmbedder", "resolve_embedder_path"]
 
@@ -41,6 +42,7 @@ class SentenceEmbedder:
     def __init__(self, model: str = BUNDLED_MINILM, device: str = "cpu", max_batch_size: int = 64):
         import json
 
+        require("models", "torch", "transformers", purpose="the sentence embedder (lm and value selectors)")
         import torch
         from transformers import AutoModel, AutoTokenizer
 

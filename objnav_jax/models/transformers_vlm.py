@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from objnav_jax.errors import UserError
+from objnav_jax.extras import require
 from objnav_jax.models.base import VlmRequest
 
 __all__ = ["TransformersVlm", "pad_to_square", "tile_horizontally"]
@@ -66,6 +67,7 @@ class TransformersVlm:
         tile_images: bool = False,
         pad_square: bool = True,
     ):
+        require("models", "torch", "transformers", purpose="vlm.backend=transformers")
         import torch
         from transformers import AutoModelForImageTextToText, AutoProcessor
 
