@@ -7,7 +7,9 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import os
 import shutil
+import signal
 import tempfile
 import time
 from pathlib import Path
@@ -92,10 +94,10 @@ async def _page_ws(port_file: Path, proc: asyncio.subprocess.Process, timeout: f
 async def open_page(url: str, work, width: int = 1280, height: int = 900) -> None:
     """Start chromium, load ``url`` at width x height, then ``await work(page)``; chromium is
     stopped afterwards whatever happens."""
-    with tempfile.TemporaryDirectory() as profile:
+    with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as profile:
         cmd = [chromium(), *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0", "about:blank"]
         proc = await asyncio.create_subprocess_exec(*cmd, stdout=asyncio.subprocess.DEVNULL,
-                                                    stderr=asyncio.subprocess.DEVNULL)
+                                                    stderr=asyncio.subprocess.DEVNULL, start_new_session=True)
         try:
             ws_url = await _page_ws(Path(profile) / "DevToolsActivePort", proc)
             async with aiohttp.ClientSession() as s, s.ws_connect(ws_url, max_msg_size=0) as ws:
@@ -107,10 +109,10 @@ async def open_page(url: str, work, width: int = 1280, height: int = 900) -> Non
                 await page.send("Page.navigate", url=url)
                 await page.wait_for("Page.loadEventFired")
                 await work(page)
-        finally:
-            proc.terminate()
+        finally:  # chromium and its helper processes: the session this call started
+            os.killpg(proc.pid, signal.SIGTERM)
             try:
                 await asyncio.wait_for(proc.wait(), 10)
             except TimeoutError:
-                proc.kill()
+                os.killpg(proc.pid, signal.SIGKILL)
                 await proc.wait()

@@ -59,8 +59,9 @@ def _write(path: Path, text: str) -> None:
         (lambda run: _write(run / "episodes.jsonl", (run / "episodes.jsonl").read_text()
                             .replace('"success": true', '"success": 1')), "field 'success' is int"),
         (lambda run: _write(run / "episodes.jsonl", ""), "holds no episodes"),
+        (lambda run: _write(run / "episodes.jsonl", (run / "episodes.jsonl").read_text() * 2), "recorded twice"),
     ],
-    ids=["missing", "torn", "old-fields", "old-types", "empty"],
+    ids=["missing", "torn", "old-fields", "old-types", "empty", "duplicate"],
 )
 def test_bad_run_folders_exit_2_and_keep_the_old_report(make_run, capsys, damage, message) -> None:
     run = make_run(n=12)
