@@ -141,6 +141,7 @@ def traces(records: list[dict]) -> Figure:
             steps, d = _resample(trace)
             line = Line2D(steps, d, color="#7a8ca0", lw=0.8, alpha=0.25, gid=f"trace-{i}")
             line.set_in_layout(False)
+            line.set_clip_on(False)  # the limits hold every line: no clip path per line
             ax.add_artist(line)  # not add_line: its per-line autoscaling dominates with thousands of lines
             top, right = max(top, float(np.nanmax(d, initial=0.0))), max(right, float(steps[-1]))
     ax.set(xlabel="step", ylabel="distance to goal (m)", xlim=(0, right), ylim=(0, 1.05 * top))
