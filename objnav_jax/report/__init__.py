@@ -32,6 +32,9 @@ def write_report(run_dirs: list[str | Path], out: str | Path | None = None) -> P
     if len(run_dirs) > 1 and out is None:
         raise UserError("report: comparing runs needs --out FILE")
     runs = [load_run(d) for d in run_dirs]
+    if len({run.name for run in runs}) < len(runs):  # runs/a/lm and runs/b/lm: name them by path
+        for run in runs:
+            run.name = str(run.path)
     html = run_report(runs[0]) if len(runs) == 1 else compare_report(runs)
     out = Path(out) if out is not None else runs[0].path / REPORT_FILE
     if out.is_dir():

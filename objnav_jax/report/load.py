@@ -40,17 +40,18 @@ _PICTURE = re.compile(r"^(\d{4,})_(.+)\.(png|gif|mp4)$")
 @dataclass
 class Run:
     """One evaluation folder: ``records`` in file order, ``summary`` ({} without summary.json),
-    ``config_text`` (config.yaml, '' without one), ``media``: episode key -> {'png'|'gif'|'mp4': path}."""
+    ``config_text`` (config.yaml, '' without one), ``media``: episode key -> {'png'|'gif'|'mp4': path};
+    ``name``: how the pages call it (default: the folder's name)."""
 
     path: Path
     records: list[dict]
     summary: dict
     config_text: str
     media: dict[str, dict[str, Path]] = field(default_factory=dict)
+    name: str = ""
 
-    @property
-    def name(self) -> str:
-        return self.path.name
+    def __post_init__(self) -> None:
+        self.name = self.name or self.path.name
 
     @property
     def label(self) -> str:

@@ -82,7 +82,14 @@ def _summary(run: Run) -> str:
              ("env-steps/s", fmt(speed, 1)), ("wall (s)", fmt(s.get("wall_s"), 1))]
     html = "<div class=cards>" + "".join(f"<div class=card><b>{v}</b><span>{escape(k)}</span></div>"
                                           for k, v in cards) + "</div>"
-    html += "<p class=note>Intervals: bootstrap 95 %, episodes resampled with replacement.</p>"
+    notes = ["Intervals: bootstrap 95 %, episodes resampled with replacement."]
+    identity = s.get("identity") or {}
+    if identity.get("code_version"):
+        notes.append(f"Code version {escape(identity['code_version'])}, dataset sha256 "
+                     f"{escape(str(identity.get('dataset_sha256', '?'))[:12])}.")
+    if s.get("terminated"):
+        notes.append("<b>The run was terminated early</b>: only the finished episodes are shown.")
+    html += f"<p class=note>{' '.join(notes)}</p>"
     if run.config_text:
         html += details("resolved config (config.yaml)", f"<pre>{escape(run.config_text)}</pre>")
     if s.get("model_stats"):

@@ -45,6 +45,13 @@ def test_comparison_needs_out_and_writes_it(make_run, tmp_path: Path, capsys) ->
     assert "Paired differences" in html and "Where the runs disagree most" in html
 
 
+def test_runs_of_the_same_folder_name_are_told_apart(make_run, tmp_path: Path) -> None:
+    a, b = make_run("x/lm", n=12, seed=1), make_run("y/lm", n=12, seed=2)
+    assert main(["report", str(a), str(b), "--out", str(tmp_path / "c.html")]) == 0
+    html = (tmp_path / "c.html").read_text()
+    assert f"ΔSPL {b} (points)" in html and f"{a} vs {b}" in html
+
+
 def _write(path: Path, text: str) -> None:
     path.write_text(text)
 
