@@ -47,8 +47,11 @@ _TIMED = """(async () => {
 
 
 def browser_timings(html: Path) -> dict | None:
-    """Load / filter / sort times in headless chromium, or None without chromium."""
-    from tests.report.browser import chromium, open_page
+    """Load / filter / sort times in headless chromium, or None without chromium or aiohttp."""
+    try:
+        from tests.report.browser import chromium, open_page
+    except ImportError:  # aiohttp comes with the ray extra
+        return None
 
     if chromium() is None:
         return None

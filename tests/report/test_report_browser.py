@@ -11,7 +11,9 @@ from pathlib import Path
 import pytest
 
 from objnav_jax.report import write_report
-from tests.report.browser import chromium, open_page
+
+pytest.importorskip("aiohttp", reason="aiohttp (installed with the ray extra) drives the browser")
+from tests.report.browser import chromium, open_page  # after the skip: it needs aiohttp
 
 pytestmark = pytest.mark.skipif(chromium() is None, reason="chromium not installed (.ci/run installs it)")
 
