@@ -16,7 +16,7 @@ from objnav_jax.report.stats import Interval
 
 __all__ = ["details", "fmt", "fmt_interval", "json_script", "media_uri", "page", "table"]
 
-_MIME = {"png": "image/png", "gif": "image/gif", "mp4": "video/mp4", "svg": "image/svg+xml"}
+_MIME = {"png": "image/png", "gif": "image/gif", "mp4": "video/mp4"}
 
 
 def fmt(value: object, digits: int = 3) -> str:
