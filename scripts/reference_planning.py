@@ -7,7 +7,7 @@
   :func:`geodesic_torch` (Bellman-Ford relaxation of the same first-order Eikonal update on the
   whole batch until nothing changes).
 
-Frontier definition and order as objnav_jax.maps.frontiers: largest first, ties by the first
+Frontier definition and order as objnav_jax.maps._frontiers: largest first, ties by the first
 cell in raster order.
 """
 
