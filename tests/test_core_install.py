@@ -65,3 +65,17 @@ def test_missing_extra_is_a_one_line_hint(core_venv, tmp_path):
     assert proc.stderr.strip().splitlines() == [
         "objnav-jax: error: --ray needs ray, which the core install leaves out: pip install 'objnav-jax[ray]'"
     ]
+
+
+def test_core_install_evaluates_a_selector_without_models(core_venv, tmp_path):
+    """eval with `nearest` on the built-in simulator needs no extra: records and a summary."""
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [str(core_venv / "bin" / "objnav-jax"), "eval", "--config", str(REPO / "configs" / "selectors" / "frontier_nearest.yaml"),
+         "--out", str(out), "--episodes", "2", "--set", "sim.num_envs=2", "--set", "eval.num_pictures=1",
+         "--set", "dataset.num_scenes=1", "--set", "dataset.episodes_per_scene=2"],
+        capture_output=True, text=True, timeout=600, cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert len((out / "episodes.jsonl").read_text().splitlines()) == 2
+    assert (out / "summary.json").is_file() and list((out / "pictures").glob("*.png"))
