@@ -13,6 +13,7 @@ Units are in the field names or comments: ``_m`` metres, ``_deg`` degrees, ``_s`
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from dataclasses import dataclass, field
@@ -270,6 +271,8 @@ def _build_section(cls: type, raw: Any, where: str) -> Any:
         if key not in fields:
             raise ConfigError(f"{where}.{key}: unknown key (known: {', '.join(sorted(fields))})")
         value = _coerce(value, hints[key], f"{where}.{key}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"{where}.{key}: expected a finite number, got {value!r}")
         meta = fields[key].metadata
         lo, hi = meta.get("min"), meta.get("max")
         if lo is not None and value < lo or hi is not None and value > hi:

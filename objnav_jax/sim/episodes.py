@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import math
 import os
 import tempfile
 import zlib
@@ -93,9 +94,9 @@ def _vec(value: Any, n: int, where: str) -> tuple[float, ...]:
     if (
         not isinstance(value, (list, tuple))
         or len(value) != n
-        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
     ):
-        raise EpisodeError(f"{where}: expected a list of {n} numbers, got {value!r}")
+        raise EpisodeError(f"{where}: expected a list of {n} numbers (finite), got {value!r}")
     return tuple(float(v) for v in value)
 
 
