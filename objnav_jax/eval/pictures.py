@@ -15,8 +15,9 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from objnav_jax.config import Config
+from objnav_jax.agent.map_config import map_spec
 from objnav_jax.categories import MAP_PALETTE
-from objnav_jax.maps import legend, semantic_map_image, value_map_image
+from objnav_jax.maps import legend, pose_to_cell, semantic_map_image, value_map_image
 from objnav_jax.viz import annotate_map, cell_to_pixel
 
 __all__ = ["PictureHook", "episode_picture"]
@@ -69,10 +70,7 @@ def episode_picture(
 
 def _cells(cfg: Config, poses: list) -> np.ndarray:
     """Episode-frame poses [T, 3] -> fine map cells f32 [T, 2] (row, col)."""
-    p = np.asarray(poses, np.float32).reshape(-1, 3)
-    n = cfg.map.size_cells
-    res = cfg.map.resolution_m
-    return np.stack([n // 2 - p[:, 1] / res, n // 2 + p[:, 0] / res], axis=1)
+    return np.asarray(pose_to_cell(map_spec(cfg), np.asarray(poses, np.float32).reshape(-1, 3)))
 
 
 def _name(index: int, episode_id: str) -> str:
