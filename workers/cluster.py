@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Self
 
-__all__ = ["LocalHead", "free_port", "ray_session"]
+__all__ = ["LocalHead", "LocalNode", "free_port", "ray_session"]
 
 LOOPBACK = "127.0.0.1"
 
@@ -260,3 +260,67 @@ class LocalHead:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+@dataclass
+class LocalNode:
+    """A second Ray node (``ray start --address <head> --block``) on 127.0.0.1 joining ``head``.
+
+    Ray refuses a non-head node unless ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=1``, and then turns
+    a loopback head address into this machine's interface address. Run it (and the head) in a
+    network namespace of its own with only ``lo`` (``unshare -rn``; the tests do): there that
+    lookup fails and every address stays 127.0.0.1. :meth:`kill` is the node's sudden death.
+    """
+
+    base_dir: Path
+    head: LocalHead
+    num_cpus: int = 1
+    process: subprocess.Popen | None = None
+
+    def start(self) -> Self:
+        self.base_dir = Path(self.base_dir)
+        self.base_dir.mkdir(parents=True, exist_ok=True)
+        env = {**self.head.env, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1"}
+        ports = {
+            "--node-manager-port": free_port(),
+            "--object-manager-port": free_port(),
+            "--dashboard-agent-listen-port": free_port(),
+            "--dashboard-agent-grpc-port": free_port(),
+            "--runtime-env-agent-port": free_port(),
+            "--metrics-export-port": free_port(),
+        }
+        cmd = [
+            str(Path(sys.executable).parent / "ray"),
+            "start",
+            "--address",
+            self.head.address,
+            "--block",
+            "--node-ip-address",
+            LOOPBACK,
+            "--num-cpus",
+            str(self.num_cpus),
+            "--disable-usage-stats",
+            *(str(x) for kv in ports.items() for x in kv),
+        ]
+        with (self.base_dir / "node.log").open("wb") as log:
+            self.process = subprocess.Popen(
+                cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+            )
+        return self
+
+    def pids(self) -> list[int]:
+        if self.process is None:
+            return []
+        return [p for p in [self.process.pid, *_tree(self.process.pid)] if _alive(p)]
+
+    def kill(self) -> list[int]:
+        """SIGKILL every process of this node at once (no clean-up runs); returns their pids."""
+        pids = self.pids()
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if self.process is not None:
+            self.process.wait()
+        return pids

@@ -60,6 +60,9 @@ def create_model_actor(cfg: Any, **options: Any) -> ray.actor.ActorHandle:
         num_gpus=cfg.vlm.num_gpus,
         num_cpus=cfg.ray.model_actor_cpus,
         max_concurrency=256,
+        # a dead model actor (killed, out of memory) comes back; calls in flight are retried on it
+        max_restarts=cfg.ray.max_worker_restarts,
+        max_task_retries=-1,
         **options,
     )
     return actor.remote(cfg)
