@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
+from dataclasses import asdict
+
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -28,6 +32,28 @@ def test_same_seed_same_scene():
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
     assert a.rooms == b.rooms and a.objects == b.objects
     assert not np.array_equal(a.height, c.height)
+
+
+# sha256 (first 16 hex digits) of the arrays (little-endian f32 / i32) and the rooms, objects
+# and seed as JSON. A change here changes the scenes of every seed: bump dataset.GENERATOR_VERSION
+# (scene files of the old generator are then made again) and pin the new digests.
+PINNED_SCENE_DIGESTS = {0: "d3618ca19930834c", 5: "57cbcb58ec597ae7", 11: "bba7285da78a0672"}
+
+
+def _scene_digest(s) -> str:
+    h = hashlib.sha256()
+    for k, dtype in (("height", "<f4"), ("category", "<i4"), ("instance", "<i4"), ("room", "<i4")):
+        a = getattr(s, k)
+        assert a.dtype == np.dtype(dtype), (k, a.dtype)
+        h.update(np.ascontiguousarray(a, dtype=dtype).tobytes())
+    h.update(json.dumps([[asdict(r) for r in s.rooms], [asdict(o) for o in s.objects], s.seed]).encode())
+    return h.hexdigest()[:16]
+
+
+def test_generator_output_is_pinned(scenes):
+    """The generator's output for a few seeds, bit for bit (GENERATOR_VERSION 5)."""
+    got = {seed: _scene_digest(scenes[seed]) for seed in PINNED_SCENE_DIGESTS}
+    assert got == PINNED_SCENE_DIGESTS
 
 
 def test_layout_like_hm3d_homes(scenes):

@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from objnav_jax.sim.procedural.render import CEILING_RGB, CLASS_RGB, FLOOR_RGB, cell_colours
-from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, X_MIN, Z_MIN, Scene
+from objnav_jax.sim.procedural.scene_types import CEILING_M, CELL_M, X_MIN, Z_MIN, Scene
 
 __all__ = ["OVERLAP_M", "SceneMesh", "grow_quads", "instance_colour", "linked_indices", "scene_mesh"]
 

@@ -2,8 +2,9 @@
 no-slide dynamics behind :class:`ProceduralEnv` (a BatchedEnv), ground truth by scikit-fmm,
 and ObjectNav v1 datasets sampled like habitat-lab's.
 
-Modules: ``scene`` (generation, grid <-> world), ``scene_io`` (scene files), ``render``,
-``dynamics``, ``ground_truth``, ``env``, ``dataset``.
+Modules: ``scene`` (the generator), ``scene_types`` (the scene types, grid <-> world), ``layout``
+(rooms, walls, doorways), ``furniture``, ``scene_io`` (scene files), ``render``, ``dynamics``,
+``ground_truth``, ``env``, ``dataset``.
 """
 
 from objnav_jax.sim.procedural.dataset import ensure_dataset, generate_dataset

@@ -11,7 +11,7 @@ pointnav_generator.py ``is_compatible_episode``, used for the ObjectNav datasets
   is seen at ``sim.camera_height_m`` (no wall or taller furniture in between, as habitat's
   generator keeps view points that see the object), at most ``MAX_VIEW_POINTS`` per object;
   success is being within 0.1 m of one (habitat-lab);
-* start: a uniformly random cell centre (y = 0) with ``scene.PASSAGE_RADIUS_M`` of free floor
+* start: a uniformly random cell centre (y = 0) with ``furniture.PASSAGE_RADIUS_M`` of free floor
   around it in the component that reaches every room (not wedged between furniture), from
   which the nearest view point is reachable, geodesic distance in [``MIN_GEODESIC_M``, ``MAX_GEODESIC_M``]; an episode whose
   geodesic / euclidean ratio (euclidean to the nearest view point) is below
@@ -36,8 +36,10 @@ from objnav_jax.categories import GOAL_CATEGORIES
 from objnav_jax.config import Config
 from objnav_jax.sim.episodes import write_episodes
 from objnav_jax.sim.procedural import ground_truth as gt
-from objnav_jax.sim.procedural.scene import PASSAGE_RADIUS_M, Scene, cell_to_world, generate_scene, world_to_cell
+from objnav_jax.sim.procedural.furniture import PASSAGE_RADIUS_M
+from objnav_jax.sim.procedural.scene import generate_scene
 from objnav_jax.sim.procedural.scene_io import FORMAT_VERSION, save_scene, scene_generator_version
+from objnav_jax.sim.procedural.scene_types import Scene, cell_to_world, world_to_cell
 from objnav_jax.sim.types import Episode, ObjectGoal
 
 __all__ = ["GENERATOR_VERSION", "ensure_dataset", "generate_dataset", "sample_episodes", "scene_id", "scene_seed",
@@ -93,7 +95,7 @@ def _view_point_cells(goals: tuple[ObjectGoal, ...]) -> np.ndarray:
 
 def _start_cells(scene: Scene) -> np.ndarray:
     """int [F, 2] (row, col) of the cells with PASSAGE_RADIUS_M of free floor around them, in
-    their largest component (the one that reaches every room, scene._keep_connected)."""
+    their largest component (the one that reaches every room, furniture._keep_connected)."""
     roomy = gt.traversible(scene, PASSAGE_RADIUS_M)
     labels, count = ndimage.label(roomy)
     if count == 0:

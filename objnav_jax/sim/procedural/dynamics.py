@@ -19,7 +19,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from objnav_jax.sim.procedural.scene import CELL_M, X_MIN, Z_MIN
+from objnav_jax.sim.procedural.scene_types import CELL_M, X_MIN, Z_MIN
 from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_TURN_LEFT, ACTION_TURN_RIGHT
 
 __all__ = ["AgentState", "DynamicsSpec", "collides", "step_agent", "wrap_angle"]

@@ -25,7 +25,7 @@ from objnav_jax.config import Config
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.procedural.dynamics import AgentState, DynamicsSpec, step_agent, wrap_angle
 from objnav_jax.sim.procedural.render import Records, RenderSpec, Views, column_records, pack_scene, shade_pixels
-from objnav_jax.sim.procedural.scene import GRID_CELLS, Scene, SceneObject, world_to_cell
+from objnav_jax.sim.procedural.scene_types import GRID_CELLS, Scene, SceneObject, world_to_cell
 from objnav_jax.sim.procedural.scene_io import load_scene
 from objnav_jax.sim.scene_paths import locate_scene
 from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation, StepResult

@@ -11,7 +11,7 @@ import numpy as np
 import skfmm
 from scipy import ndimage
 
-from objnav_jax.sim.procedural.scene import CELL_M, Scene, SceneObject, disc_mask, world_to_cell
+from objnav_jax.sim.procedural.scene_types import CELL_M, Scene, SceneObject, disc_mask, world_to_cell
 
 __all__ = [
     "GEODESIC_UPSAMPLE",

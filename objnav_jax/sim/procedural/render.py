@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from objnav_jax.categories import CATEGORY_COLORS
-from objnav_jax.sim.procedural.scene import CEILING_M, CELL_M, ROOM_TYPES, X_MIN, Z_MIN, Scene
+from objnav_jax.sim.procedural.scene_types import CEILING_M, CELL_M, ROOM_TYPES, X_MIN, Z_MIN, Scene
 
 __all__ = [
     "CEILING_RGB",

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from objnav_jax.sim.procedural.scene import GRID_CELLS, Room, Scene, SceneObject
+from objnav_jax.sim.procedural.scene_types import GRID_CELLS, Room, Scene, SceneObject
 from objnav_jax.sim.types import EpisodeError
 
 __all__ = ["FORMAT_VERSION", "load_scene", "save_scene", "scene_generator_version"]
