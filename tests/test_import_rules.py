@@ -98,3 +98,69 @@ def test_importing_the_package_is_cheap() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == ""
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(REPO).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _module_level_graph() -> dict[str, set[str]]:
+    """objnav_jax module -> the objnav_jax modules it imports at module level (what can cycle)."""
+    modules = {_module_name(p): p for p in _files(PACKAGE)}
+    graph = {}
+    for name, path in modules.items():
+        deps = set()
+        for mod, at_top in _imports(path, full=True):
+            while at_top and mod and mod not in modules:  # `from a.b import name` names a.b
+                mod = mod.rpartition(".")[0]
+            if at_top and mod in modules and mod != name:
+                deps.add(mod)
+        graph[name] = deps
+    return graph
+
+
+def test_no_import_cycle() -> None:
+    graph = _module_level_graph()
+    state: dict[str, int] = {}  # 1 visiting, 2 done
+    cycles = []
+
+    def visit(node, stack):
+        state[node] = 1
+        for dep in sorted(graph[node]):
+            if state.get(dep) == 1:
+                cycles.append(stack[stack.index(dep):] + [dep])
+            elif dep not in state:
+                visit(dep, stack + [dep])
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    # a package __init__ importing its own submodules is not a cycle of code
+    cycles = [c for c in cycles if not any(a.startswith(b + ".") or b.startswith(a + ".") for a, b in zip(c, c[1:]))]
+    assert not cycles, cycles
+
+
+def test_selectors_base_is_a_leaf_and_selectors_never_reach_into_the_agent() -> None:
+    selectors = PACKAGE / "agent" / "selectors"
+    base = [m for m, _ in _imports(selectors / "base.py", full=True) if m.startswith("objnav_jax.agent")]
+    assert not base, base
+    for path in _files(selectors):
+        mods = [m for m, _ in _imports(path, full=True)]
+        assert not [m for m in mods if m.startswith("objnav_jax.agent.loop") or m.startswith("objnav_jax.eval")], path
+
+
+def test_no_code_reads_the_agents_or_evaluators_private_attributes() -> None:
+    """Outside their own modules, nothing touches ``agent._x`` or ``evaluator._agent``."""
+    own = {PACKAGE / "agent" / "loop.py", PACKAGE / "eval" / "runner.py"}
+    bad = []
+    for path in _files(PACKAGE):
+        if path in own:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+                owner = ast.unparse(node.value)
+                if owner.split(".")[-1] in ("agent", "evaluator", "_agent"):
+                    bad.append(f"{path.relative_to(REPO)}: {owner}.{node.attr}")
+    assert not bad, bad

@@ -96,18 +96,15 @@ class PictureHook:
             run.poses.append(run.start_pose)
         run.poses.append(np.asarray(obs.pose[slot]).tolist())
         if self.animate and run.index == 0 and len(run.poses) % GIF_EVERY == 0:
-            grid, value = evaluator._agent.map_snapshot(slot)
-            s = evaluator._agent.slots[slot]
-            run.frames.append(episode_picture(grid, value, _cells(self.cfg, run.poses), s.last_frontiers, s.goals, 1))
+            grid, value, frontiers, goals = evaluator.agent.picture_inputs(slot)
+            run.frames.append(episode_picture(grid, value, _cells(self.cfg, run.poses), frontiers, goals, 1))
 
     def on_end(self, evaluator, slot: int, run) -> None:
         if not self._wanted(run):
             return
         self.dir.mkdir(parents=True, exist_ok=True)
-        agent = evaluator._agent
-        grid, value = agent.map_snapshot(slot)
-        s = agent.slots[slot]
-        image = episode_picture(grid, value, _cells(self.cfg, run.poses), s.last_frontiers, s.goals)
+        grid, value, frontiers, goals = evaluator.agent.picture_inputs(slot)
+        image = episode_picture(grid, value, _cells(self.cfg, run.poses), frontiers, goals)
         name = _name(run.index, run.episode.episode_id)
         if run.index < self.num:
             Image.fromarray(image).save(self.dir / f"{name}.png")

@@ -127,6 +127,11 @@ class BatchEvaluator:
             self._own_models = True
         return self._models
 
+    @property
+    def agent(self):
+        """The BatchAgent of this evaluator (built on first use)."""
+        return self._ensure()[1]
+
     def _ensure(self):
         if self._env is None:
             self._env = make_env(self.cfg, self.num_envs)

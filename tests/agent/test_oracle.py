@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from objnav_jax.agent.oracle import LOOKUP_RADIUS_M, OracleSelector, map_cells_to_world
+from objnav_jax.agent.selectors.oracle import LOOKUP_RADIUS_M, OracleSelector, map_cells_to_world
 from objnav_jax.agent.selectors import FrontierInfo, SelectRequest
 from objnav_jax.agent.map_config import map_spec
 from objnav_jax.maps import pose_to_cell
@@ -44,7 +44,7 @@ def test_goal_distance_of_the_agent_cell_is_the_metric_field(walked):
     spec = map_spec(cfg)
     cells = np.asarray(pose_to_cell(spec, env.observe().pose))
     truth = [env.ground_truth(i).distance_field for i in range(2)]
-    oracle = OracleSelector(spec, lambda i: (episodes[i], truth[i]))
+    oracle = OracleSelector(spec, lambda i: truth[i])
     true = env.distances_to_goal()
     for i in range(2):
         d = oracle.to_goal_m(episodes[i], truth[i], cells[i : i + 1])[0]
@@ -57,14 +57,14 @@ def test_oracle_takes_the_frontier_of_least_total_path(walked):
     spec = map_spec(cfg)
     here = np.asarray(pose_to_cell(spec, env.observe().pose))[0]
     truth = env.ground_truth(0).distance_field
-    oracle = OracleSelector(spec, lambda i: (episodes[0], truth))
+    oracle = OracleSelector(spec, lambda i: truth)
     offsets = np.array([[0, 20], [0, -20], [20, 0], [-20, 0]], np.float32)  # 1 m each way
     points = here + offsets
     to_goal = oracle.to_goal_m(episodes[0], truth, points)
     dist = np.array([1.0, 1.0, 1.0, 9.0], np.float32)
     valid = np.ones(4, bool)
     info = FrontierInfo(points, valid, dist, np.zeros(4, np.float32), np.zeros((4, 16), bool))
-    (choice,) = oracle.choose([SelectRequest(0, episodes[0].object_category, info)])
+    (choice,) = oracle.choose([SelectRequest(0, episodes[0].object_category, info, episode=episodes[0])])
     assert choice.index == int(np.argmin(dist + to_goal))
-    none = oracle.choose([SelectRequest(0, "bed", info._replace(valid=np.zeros(4, bool)))])
+    none = oracle.choose([SelectRequest(0, "bed", info._replace(valid=np.zeros(4, bool)), episode=episodes[0])])
     assert none[0].index is None

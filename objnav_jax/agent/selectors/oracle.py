@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from objnav_jax.agent.selectors import Choice, SelectRequest
+from objnav_jax.agent.selectors.base import Choice, SelectRequest
 from objnav_jax.maps import MapSpec
 from objnav_jax.sim.procedural.env import yaw_from_quaternion
 from objnav_jax.sim.procedural.scene import CELL_M, GRID_CELLS, world_to_cell
@@ -43,11 +43,12 @@ def map_cells_to_world(spec: MapSpec, episode: Episode, cells: np.ndarray) -> np
 
 
 class OracleSelector:
-    """``truth(slot) -> (episode, distance_field f32 [N, M])`` from the simulator."""
+    """``truth(slot) -> distance_field f32 [N, M]`` of the slot's episode, from the simulator;
+    the requests carry the episode."""
 
-    needs_images = False
+    needs_maps = False
 
-    def __init__(self, spec: MapSpec, truth: Callable[[int], tuple[Episode, np.ndarray]]):
+    def __init__(self, spec: MapSpec, truth: Callable[[int], np.ndarray]):
         self.spec = spec
         self.truth = truth
         self.radius = max(1, round(LOOKUP_RADIUS_M / CELL_M))
@@ -71,8 +72,7 @@ class OracleSelector:
             if not info.valid.any():
                 out.append(Choice(None))
                 continue
-            episode, field = self.truth(r.slot)
-            cost = np.where(info.valid, info.dist_m + self.to_goal_m(episode, field, info.points), np.inf)
+            cost = np.where(info.valid, info.dist_m + self.to_goal_m(r.episode, self.truth(r.slot), info.points), np.inf)
             if not np.isfinite(cost).any():  # no frontier near a reachable cell: the nearest one
                 cost = np.where(info.valid, info.dist_m, np.inf)
             out.append(Choice(int(np.argmin(cost))))
