@@ -103,8 +103,9 @@ def _pool_any(x: jnp.ndarray, s: int) -> jnp.ndarray:
 
 
 def _grow_within(mask: jnp.ndarray, allowed: jnp.ndarray, steps: int) -> jnp.ndarray:
-    """``mask`` grown by ``steps`` 8-neighbour steps through ``allowed`` cells only (bool
-    [n, m]): the target's goal zone reaches the free space around it but not through walls."""
+    """``mask`` grown by ``steps`` 4-neighbour steps (``dilate`` by the radius-1 disk, a cross)
+    through ``allowed`` cells only (bool [n, m]): the target's goal zone reaches the free space
+    around it but not through walls, not even diagonally between two wall cells."""
     for _ in range(steps):
         mask = dilate(mask, radius_cells=1) & allowed
     return mask
