@@ -186,6 +186,8 @@ class EvalConfig:
     progress: bool = True
     # after SIGTERM: no new episodes; running ones may finish for this long, then the run stops
     term_grace_s: float = _rng(0.0, 3600.0, default=20.0)
+    # JAX's persistent compilation cache: auto (the user's cache dir), a folder, or none
+    compile_cache: str = "auto"
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,7 @@ VOLATILE_KEYS = frozenset(
         "eval.progress",
         "eval.max_episode_tries",
         "eval.term_grace_s",
+        "eval.compile_cache",
         "ray.*",
     }
 )

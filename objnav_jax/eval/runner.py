@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from objnav_jax.compile_cache import enable_compile_cache
 from objnav_jax.config import Config, dump_config
 from objnav_jax.errors import UserError
 from objnav_jax.eval.metrics import EpisodeMetrics
@@ -109,6 +110,7 @@ class BatchEvaluator:
     def __init__(self, cfg: Config, num_envs: int | None = None, models=None):
         self.cfg = cfg
         self.num_envs = int(num_envs or cfg.sim.num_envs)
+        enable_compile_cache(cfg.eval.compile_cache)  # before the first kernel compiles
         self._models = models
         self._own_models = False
         self._env = None
