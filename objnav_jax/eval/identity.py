@@ -143,7 +143,11 @@ def code_version() -> str:
     """``<version>+g<commit>``: the package version and the git commit of the checkout it runs
     from (found from ``objnav_jax`` or ``objnav_jax_workers``, so a ``ray job submit`` copy
     without ``.git`` gives the same); the version alone outside a checkout. Uncommitted edits
-    are not part of it."""
+    are not part of it. ``OBJNAV_CODE_VERSION``, when set, replaces it (the tests pin it: in a
+    shared checkout other commits land while a test runs)."""
+    pinned = os.environ.get("OBJNAV_CODE_VERSION", "").strip()
+    if pinned:
+        return pinned
     import objnav_jax_workers
 
     import objnav_jax

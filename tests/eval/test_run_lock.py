@@ -150,3 +150,14 @@ def test_identity_ignores_exactly_the_volatile_keys():
     diff = identity_diff({"config": stable_config(base)}, {"config": stable_config(other)})
     assert diff == ["map.value_decay (0.1 -> 0.5)"]
     assert "ray.*" in VOLATILE_KEYS and not any(k.startswith("agent.selector") for k in VOLATILE_KEYS)
+
+
+def test_code_version_is_the_commit_unless_pinned(monkeypatch):
+    from objnav_jax.eval.identity import code_version, identity_diff
+
+    assert code_version() == "tests"  # pinned by tests/eval/conftest.py
+    monkeypatch.delenv("OBJNAV_CODE_VERSION")
+    version = code_version()
+    assert version.startswith("0.") and ("+g" in version or "+" not in version)
+    diff = identity_diff({"code_version": version}, {"code_version": "0.0.9"})
+    assert diff == [f'code_version ("{version}" -> "0.0.9")']

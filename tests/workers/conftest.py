@@ -29,6 +29,8 @@ JAX_ENV = {
     "JAX_COMPILATION_CACHE_DIR": str(REPO / "data" / "cache" / "jax-tests"),
     "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
     "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "-1",
+    # the run identity's code version, pinned: other commits land in a shared checkout mid-test
+    "OBJNAV_CODE_VERSION": "tests",
 }
 # small and quick: the nearest-frontier agent, small images and maps, short episodes
 TINY = [
