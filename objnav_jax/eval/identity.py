@@ -65,6 +65,7 @@ VOLATILE_KEYS = frozenset(
         "eval.max_episode_tries",
         "eval.term_grace_s",
         "eval.compile_cache",
+        "eval.compile_cache",
         "ray.*",
     }
 )

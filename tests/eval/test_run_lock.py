@@ -143,7 +143,8 @@ def test_identity_ignores_exactly_the_volatile_keys():
     base = load_config(REPO / "configs/procedural.yaml", TINY)
     volatile = load_config(
         REPO / "configs/procedural.yaml",
-        TINY + ["sim.num_envs=7", "eval.num_pictures=9", "ray.envs_per_worker=3", "dataset.max_episodes=5"],
+        TINY + ["sim.num_envs=7", "eval.num_pictures=9", "ray.envs_per_worker=3", "dataset.max_episodes=5",
+                "eval.compile_cache=none"],
     )
     assert stable_config(base) == stable_config(volatile)
     other = load_config(REPO / "configs/procedural.yaml", TINY + ["map.value_decay=0.5"])
