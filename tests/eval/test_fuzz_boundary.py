@@ -29,8 +29,9 @@ from objnav_jax.sim.types import StepResult
 from tests.eval.test_run_lock import REPO, TINY, _args
 
 CONFIG = REPO / "configs/procedural.yaml"
-SLOW = settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
-FAST = settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
+_COMMON = {"deadline": None, "suppress_health_check": list(HealthCheck), "derandomize": True, "database": None}
+SLOW = settings(max_examples=6, **_COMMON)  # each example is a whole evaluation
+FAST = settings(max_examples=60, **_COMMON)
 
 
 def _one_line(text: str) -> str:
