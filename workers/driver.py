@@ -22,20 +22,21 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import ray
+from objnav_jax_workers.cluster import ray_session
+from objnav_jax_workers.env_worker import make_env_worker
 from ray.exceptions import RayActorError, RayError
 
 from objnav_jax.config import Config, dump_config
 from objnav_jax.errors import UserError
 from objnav_jax.eval.identity import open_run
+from objnav_jax.eval.progress import RunProgress
+from objnav_jax.eval.records import error_record
 from objnav_jax.eval.results import ResultsWriter, episode_key
 from objnav_jax.eval.termination import disarm, raise_if_stopped, sigterm_grace, stop_requested
 from objnav_jax.sim import Episode, load_episodes
-from objnav_jax_workers.cluster import ray_session
-from objnav_jax_workers.env_worker import make_env_worker
 
-__all__ = ["EpisodeLedger", "WorkersLostError", "error_record", "run_distributed"]
+__all__ = ["EpisodeLedger", "WorkersLostError", "run_distributed"]
 
 EXCHANGE_WAIT_S = 0.5  # how long one exchange waits in a worker for a finished episode
 
@@ -44,42 +45,13 @@ class WorkersLostError(UserError, RuntimeError):
     """Every worker died for good before the dataset was done (the results so far are kept)."""
 
 
-def error_record(ep: Episode, message: str, tries: int) -> dict:
-    """The record of an episode whose ``tries`` tries all failed (``message``: ``Type: text``),
-    with the runner's fields: a failure with SPL 0 and nothing measured."""
-    return {
-        "episode_id": ep.episode_id,
-        "scene_id": ep.scene_id,
-        "object_category": ep.object_category,
-        "success": False,
-        "spl": 0.0,
-        "soft_spl": 0.0,
-        "distance_to_goal": None,
-        "distance_to_object": None,
-        "geodesic_distance": None,
-        "dataset_geodesic_distance": ep.geodesic_distance,
-        "num_steps": 0,
-        "path_length": 0.0,
-        "stop_called": False,
-        "collisions": 0,
-        "failure_reason": f"error: {message}"[:500],
-        "vlm_calls": 0,
-        "vlm_fallbacks": 0,
-        "vlm_fallback_reasons": {},
-        "vlm_log": [],
-        "tries": tries,
-        "wall_s": 0.0,
-        "trajectory": [],
-        "distance_to_goal_trace": [],
-    }
-
-
 @dataclass
 class EpisodeLedger:
     """Which episodes wait, which worker holds which, and how often each failed (no Ray)."""
 
     episodes: list[Episode]
     max_tries: int
+    cfg: Config = field(default_factory=Config)  # what the error records are built with
     pending: collections.deque = field(init=False)
     solo_pending: collections.deque = field(init=False, default_factory=collections.deque)
     held: dict[int, dict[str, Episode]] = field(init=False, default_factory=dict)
@@ -117,7 +89,7 @@ class EpisodeLedger:
             key = episode_key(ep)
             self.tries[key] += 1
             if self.tries[key] >= self.max_tries:
-                out.append(error_record(ep, message, self.tries[key]))
+                out.append(error_record(self.cfg, ep, message, self.tries[key]))
             elif self.tries[key] == self.max_tries - 1:
                 self.solo_pending.appendleft(ep)
             else:
@@ -148,37 +120,13 @@ class WorkerStats:
     errors: list[str] = field(default_factory=list)
 
 
-class _Progress:
-    """The single-process run's tqdm bar (SR, SPL, env steps/s) plus the workers alive and the
-    model actor's queue."""
-
-    def __init__(self, cfg: Config, total: int):
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=total, disable=not cfg.eval.progress, unit="ep", dynamic_ncols=True)
-        self.t0 = time.perf_counter()
-
-    def update(self, n: int, done: list[dict], env_steps: int, **extra) -> None:
-        wall = time.perf_counter() - self.t0
-        postfix = {}
-        if done:
-            postfix["SR"] = f"{np.mean([r['success'] for r in done]):.2f}"
-            postfix["SPL"] = f"{np.mean([r['spl'] or 0.0 for r in done]):.2f}"
-        postfix["steps_s"] = f"{env_steps / max(wall, 1e-9):.0f}"
-        self.bar.set_postfix(postfix | extra, refresh=False)
-        self.bar.update(n)
-
-    def close(self) -> None:
-        self.bar.close()
-
-
 class _Driver:
     """One run: workers, their in-flight exchanges and the results file."""
 
     def __init__(self, cfg: Config, writer: ResultsWriter, todo: list[Episode], model_actor, model_name: str):
         self.cfg = cfg
         self.writer = writer
-        self.ledger = EpisodeLedger(todo, cfg.eval.max_episode_tries)
+        self.ledger = EpisodeLedger(todo, cfg.eval.max_episode_tries, cfg)
         self.model_actor = model_actor
         self.room = cfg.ray.envs_per_worker + max(1, (cfg.ray.envs_per_worker + 1) // 2)
         self.workers = {i: make_env_worker(cfg, i, model_name) for i in range(cfg.ray.num_workers)}
@@ -188,7 +136,7 @@ class _Driver:
         self.dead: set[int] = set()  # out of restarts
         self.model_queue: int | None = None
         self._model_ref = None
-        self.progress = _Progress(cfg, total=len(todo))
+        self.progress = RunProgress(cfg, total=len(todo))
 
     def run(self) -> None:
         for i in self.workers:
@@ -423,7 +371,7 @@ def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
 def _run(cfg: Config, out_dir: Path, writer: ResultsWriter, identity: dict, episodes: list, t0: float) -> dict:
     """The run inside the locked folder and the Ray session; the summary is written also when
     interrupted (Ctrl-C, SIGTERM, a fatal error)."""
-    from objnav_jax.eval.summary import summarize, write_summary
+    from objnav_jax.eval.summary import finish_run
 
     dump_config(cfg, out_dir / "config.yaml")
     todo = [ep for ep in episodes if episode_key(ep) not in writer.done]
@@ -442,15 +390,11 @@ def _run(cfg: Config, out_dir: Path, writer: ResultsWriter, identity: dict, epis
         wall_s = time.monotonic() - t0
         keys = {episode_key(ep) for ep in episodes}
         records = [r for r in writer.records if episode_key(r) in keys]
-        summary = summarize(records, cfg, wall_s=wall_s, model_stats=model_stats)
-        summary["run_env_steps"] = driver.env_steps()
-        summary["run_env_steps_per_s"] = driver.env_steps() / wall_s if wall_s > 0 else None
-        summary["ray"] = {
+        ray_part = {
             "workers": driver.worker_summary(wall_s),
             "episodes_this_run": len(todo),
             "cluster_resources": ray.cluster_resources(),
         }
-        summary["identity"] = identity
-        summary["terminated"] = stop_requested()
-        write_summary(out_dir, summary)
+        summary = finish_run(out_dir, records, cfg, wall_s=wall_s, env_steps=driver.env_steps(),
+                             model_stats=model_stats, identity=identity, terminated=stop_requested(), ray=ray_part)
     return summary

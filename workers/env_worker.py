@@ -23,14 +23,9 @@ import traceback
 import ray
 
 from objnav_jax.errors import UserError
+from objnav_jax.eval.records import error_text
 
 __all__ = ["EnvWorker", "make_env_worker"]
-
-
-def _error_message(err: BaseException) -> str:
-    """One line: ``Type: message`` (the first line of the message)."""
-    text = str(err).strip().splitlines()
-    return f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
 
 
 class EnvWorker:
@@ -81,7 +76,7 @@ class EnvWorker:
             except Exception as err:  # noqa: BLE001 - reported to the driver, never swallowed
                 traceback.print_exc()
                 with self._lock:
-                    self._error = _error_message(err)
+                    self._error = error_text(err)
                     self._fatal = isinstance(err, UserError)
             finally:
                 self._outbox.put(None)  # wakes a waiting exchange

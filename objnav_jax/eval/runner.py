@@ -27,23 +27,14 @@ from objnav_jax.compile_cache import enable_compile_cache
 from objnav_jax.config import Config, dump_config
 from objnav_jax.errors import UserError
 from objnav_jax.eval.metrics import EpisodeMetrics
+from objnav_jax.eval.progress import RunProgress
+from objnav_jax.eval.records import episode_record, error_record, error_text
 from objnav_jax.eval.results import episode_key
-from objnav_jax.eval.summary import summarize, write_summary
+from objnav_jax.eval.summary import finish_run
 from objnav_jax.sim import load_episodes, make_env
-from objnav_jax.sim.episodes import is_multi_floor
 from objnav_jax.sim.types import Episode
 
-__all__ = ["BatchEvaluator", "failure_reason", "run_evaluation"]
-
-
-def failure_reason(success: bool, stop_called: bool, gave_up: bool) -> str | None:
-    """None on success; ``no_path`` when the agent gave up (nothing reachable left to explore),
-    ``stopped_too_far`` for a STOP away from the goal, else ``max_steps``."""
-    if success:
-        return None
-    if gave_up:
-        return "no_path"
-    return "stopped_too_far" if stop_called else "max_steps"
+__all__ = ["BatchEvaluator", "run_evaluation"]
 
 
 @dataclass
@@ -92,11 +83,6 @@ class _Feed:
 
     def appendleft(self, item: tuple[Episode, int, int]) -> None:
         self._retries.appendleft(item)
-
-
-def _error_text(err: BaseException) -> str:
-    msg = str(err).splitlines()[0] if str(err) else ""
-    return f"error: {type(err).__name__}: {msg}"[:500]
 
 
 class BatchEvaluator:
@@ -168,38 +154,9 @@ class BatchEvaluator:
     # ------------------------------------------------------------------ records
 
     def _record(self, run: _Running, log: dict, error: str | None = None) -> dict:
-        ep = run.episode
-        r = run.metrics.result(
-            self.cfg.eval.success_rule, self.cfg.eval.success_distance_m, self.cfg.eval.paper_success_distance_m
-        )
-        success = bool(r["success"]) and error is None
-        reason = error or failure_reason(success, bool(r["stop_called"]), bool(log.get("gave_up")))
-        return {
-            "episode_id": ep.episode_id,
-            "scene_id": ep.scene_id,
-            "object_category": ep.object_category,
-            "multi_floor": is_multi_floor(ep, self.cfg.dataset.floor_height_m),
-            "success": success,
-            "spl": r["spl"] if error is None else 0.0,
-            "soft_spl": r["soft_spl"] if error is None else 0.0,
-            "distance_to_goal": r["distance_to_goal"],
-            "distance_to_object": r["distance_to_object"],
-            "geodesic_distance": r["start_distance_to_goal"],
-            "dataset_geodesic_distance": ep.geodesic_distance,
-            "num_steps": r["num_steps"],
-            "path_length": r["path_length"],
-            "stop_called": bool(r["stop_called"]),
-            "collisions": run.collisions,
-            "failure_reason": reason,
-            "vlm_calls": int(log.get("vlm_calls", 0)),
-            "vlm_fallbacks": int(log.get("vlm_fallbacks", 0)),
-            "vlm_fallback_reasons": log.get("vlm_fallback_reasons", {}),
-            "vlm_log": log.get("vlm_log", []),
-            "tries": run.tries,
-            "wall_s": round(time.perf_counter() - run.t0, 3),
-            "trajectory": run.trajectory,
-            "distance_to_goal_trace": r["distance_trace"],
-        }
+        return episode_record(self.cfg, run.episode, run.metrics, log=log, tries=run.tries,
+                              wall_s=time.perf_counter() - run.t0, trajectory=run.trajectory,
+                              collisions=run.collisions, error=error)
 
     # ------------------------------------------------------------------ the loop
 
@@ -270,11 +227,8 @@ class BatchEvaluator:
         running[slot] = run
 
     def _error_record(self, item, err: BaseException) -> dict:
-        ep, index, tries = item
-        m = EpisodeMetrics(self.cfg.sim.max_steps)
-        pos = np.asarray(ep.start_position, np.float64)
-        m.reset(pos, float("inf"), float("inf"))
-        return self._record(_Running(ep, index, tries, m, time.perf_counter(), [pos.tolist()]), {}, _error_text(err))
+        ep, _, tries = item
+        return error_record(self.cfg, ep, error_text(err), tries)
 
     def _fail(self, running, queue, err: BaseException) -> Iterator[dict]:
         named = getattr(err, "slots", None)
@@ -286,7 +240,7 @@ class BatchEvaluator:
             if run.tries < self.cfg.eval.max_episode_tries:
                 queue.append((run.episode, run.index, run.tries + 1))
             else:
-                yield self._record(run, log, _error_text(err))
+                yield self._record(run, log, error_text(err))
         # the environment may be inconsistent now: the other episodes restart on a fresh one
         for i, run in enumerate(running):
             if run is not None:
@@ -319,8 +273,6 @@ def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> di
     Ctrl-C leaves a valid episodes.jsonl (and a summary of the finished episodes) and re-raises;
     SIGTERM finishes the running episodes within ``eval.term_grace_s``, writes the summary and
     raises :class:`~objnav_jax.eval.termination.Terminated`."""
-    from tqdm import tqdm
-
     from objnav_jax.eval.identity import open_run
     from objnav_jax.eval.pictures import PictureHook
     from objnav_jax.eval.termination import (
@@ -337,29 +289,17 @@ def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> di
         todo = [ep for ep in load_episodes(cfg) if episode_key(ep) not in writer.done]
         evaluator = BatchEvaluator(cfg)
         evaluator.picture_hook = PictureHook(cfg, out_dir)
-        bar = tqdm(total=len(todo), disable=not cfg.eval.progress, unit="ep", dynamic_ncols=True)
+        progress = RunProgress(cfg, total=len(todo))
         t0 = time.perf_counter()
         try:
             for record in evaluator.run(until_stopped(todo)):
-                writer.write(record)
-                bar.update(1)
-                done = writer.records
-                wall = time.perf_counter() - t0
-                bar.set_postfix(
-                    SR=f"{np.mean([r['success'] for r in done]):.2f}",
-                    SPL=f"{np.mean([r['spl'] or 0.0 for r in done]):.2f}",
-                    steps_s=f"{evaluator.env_steps / max(wall, 1e-9):.0f}",
-                )
+                progress.update(int(writer.write(record)), writer.records, evaluator.env_steps)
         finally:
             disarm()  # a SIGTERM deadline must not cut the summary short
-            bar.close()
-            wall = time.perf_counter() - t0
-            summary = summarize(writer.records, cfg, wall_s=wall, model_stats=evaluator.model_stats())
-            summary["run_env_steps"] = evaluator.env_steps
-            summary["run_env_steps_per_s"] = evaluator.env_steps / wall if wall > 0 else None
-            summary["identity"] = identity
-            summary["terminated"] = stop_requested()
-            write_summary(out_dir, summary)
+            progress.close()
+            summary = finish_run(out_dir, writer.records, cfg, wall_s=time.perf_counter() - t0,
+                                 env_steps=evaluator.env_steps, model_stats=evaluator.model_stats(),
+                                 identity=identity, terminated=stop_requested())
             evaluator.close()
         raise_if_stopped(f"the running episodes finished; {len(writer.records)} episodes are written")
     return summary

@@ -16,7 +16,7 @@ from typing import Any
 from objnav_jax.config import Config, config_to_dict
 from objnav_jax.eval.results import finite_or_null
 
-__all__ = ["SUMMARY_JSON", "SUMMARY_MD", "failure_key", "summarize", "summary_markdown", "write_summary"]
+__all__ = ["SUMMARY_JSON", "SUMMARY_MD", "failure_key", "finish_run", "summarize", "summary_markdown", "write_summary"]
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
@@ -134,3 +134,18 @@ def write_summary(out_dir: str | Path, summary: dict) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / SUMMARY_JSON).write_text(json.dumps(finite_or_null(summary), indent=2) + "\n")
     (out_dir / SUMMARY_MD).write_text(summary_markdown(summary))
+
+
+def finish_run(out_dir: str | Path, records: list[dict], cfg: Config, *, wall_s: float, env_steps: int,
+               model_stats: dict | None, identity: dict, terminated: bool, **extra: Any) -> dict:
+    """The summary of a run (local or Ray: ``extra`` adds sections such as ``ray``), written
+    to ``out_dir``; returns it."""
+    summary = summarize(records, cfg, wall_s=wall_s, model_stats=model_stats)
+    summary["run_env_steps"] = env_steps
+    summary["run_env_steps_per_s"] = env_steps / wall_s if wall_s > 0 else None
+    summary |= extra
+    summary["identity"] = identity
+    summary["terminated"] = terminated
+    write_summary(out_dir, summary)
+    return summary
+

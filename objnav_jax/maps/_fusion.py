@@ -36,7 +36,16 @@ from objnav_jax.maps._batching import with_batch_axis
 from objnav_jax.maps._checks import check_array, check_batch
 from objnav_jax.maps._geometry import column_free_depth, pixel_rays, pose_to_cell, view_cone, window_origin
 from objnav_jax.maps._spec import MapSpec
-from objnav_jax.maps._state import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapState, check_spec, check_state
+from objnav_jax.maps._state import (
+    CATEGORY_OFFSET,
+    CURRENT,
+    EXPLORED,
+    OBSTACLE,
+    VISITED,
+    MapState,
+    check_spec,
+    check_state,
+)
 
 __all__ = ["Splat", "batched_fuse", "fuse", "fuse_reporting", "fuse_window", "merge_window", "window_update"]
 
