@@ -128,6 +128,9 @@ class AgentConfig:
     # value selector: score = value / max value - w * distance / max distance (0: VLFM's pure value)
     value_distance_weight: float = _rng(0.0, 100.0, default=0.0)
     host_threads: int = _rng(1, 64, default=2)  # threads dispatching the per-slot map ops (speed only)
+    # host: the per-step loop (every selector); jit: whole episodes in one compiled call
+    # (random / nearest, procedural, GT; a throughput mode, no pictures; docs/agent-eval.md)
+    rollout: Literal["host", "jit"] = "host"
 
 
 @dataclass(frozen=True)

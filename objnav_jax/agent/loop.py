@@ -21,7 +21,6 @@ calls with each slot's state donated, spread over ``agent.host_threads`` threads
 
 from __future__ import annotations
 
-import zlib
 from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -33,37 +32,21 @@ import numpy as np
 
 from objnav_jax.agent import decide, kernels
 from objnav_jax.agent.caption_scores import CaptionScores
-from objnav_jax.agent.decide import Mode, Progress, Rules
+from objnav_jax.agent.decide import Mode, Progress
 from objnav_jax.agent.detection import Detector, NoiseParams, noisy_labels, resolve_detector
 from objnav_jax.agent.map_config import map_spec, planner_params
 from objnav_jax.agent.navigation import GOAL_POINT, GOAL_TARGET, NavParams
+from objnav_jax.agent.params import BLACKLIST_RADIUS_M, decision_rules, episode_salt, frontier_params, target_channel
 from objnav_jax.agent.scoring import TextScorer
 from objnav_jax.agent.selectors import Choice, FrontierInfo, MapCrop, SelectRequest, make_selector
 from objnav_jax.agent.state import AgentState, init_state
-from objnav_jax.categories import CATEGORIES, category_id
 from objnav_jax.config import Config
 from objnav_jax.maps import CATEGORY_OFFSET, pose_to_cell
-from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation
+from objnav_jax.sim.types import ACTION_STOP, Episode, Observation
 
 __all__ = ["BatchAgent"]
 
-VALUE_RADIUS_M = 0.5  # value selector: max of the value map within this of a frontier
-NEAR_RADIUS_M = 2.0  # lm selector: categories mapped within this of a frontier
-BLACKLIST_RADIUS_M = 0.5  # a given-up goal excludes frontiers this close
 MAP_CROP_MARGIN_CELLS = 10  # map crops for selectors: the explored area and candidates plus this
-
-
-def _target_category_id(name: str) -> int:
-    """Our category id for an episode's category, accepting the datasets' spellings
-    (HSSD's ``couch``, MP3D's ``tv``); EpisodeError if it has none of ours."""
-    if name in CATEGORIES:
-        return category_id(name)
-    from objnav_jax.sim.habitat.semantics import category_for_name  # pure Python, no habitat_sim
-
-    found = category_for_name(name)
-    if not found:
-        raise EpisodeError(f"episode category {name!r} maps to none of objnav-jax's categories")
-    return found
 
 
 @dataclass
@@ -104,14 +87,7 @@ class BatchAgent:
         self.nav = NavParams.from_config(cfg)
         self.planner = planner_params(cfg)
         a = cfg.agent
-        res = self.spec.resolution_m
-        self.fparams = kernels.FrontierParams(
-            a.max_frontiers,
-            a.min_frontier_size,
-            max(1, round(VALUE_RADIUS_M / res)),
-            max(1, round(NEAR_RADIUS_M / res)),
-            min(len(CATEGORIES), self.spec.num_channels - CATEGORY_OFFSET),
-        )
+        self.fparams = frontier_params(cfg, self.spec)
         with_value = a.selector in ("value", "lm", "vlm")
         self.value_mode = cfg.map.value_fusion if with_value else None
         if with_value and models is None:
@@ -128,8 +104,7 @@ class BatchAgent:
         self.detector = resolve_detector(cfg, detector)
         self.noise = NoiseParams.from_config(cfg.detection, self.spec.focal_px)
         self.coarse_res = self.nav.planner.resolution_m
-        # the target goal zone is the target dilated by dilation + 1 fine cells: add that back
-        self.rules = Rules.from_config(a, (self.nav.dilation_cells + 1) * res, self.coarse_res)
+        self.rules = decision_rules(cfg, self.spec, self.nav)
         self.states: list[AgentState | None] = [None] * self.num_envs
         self.slots: list[_Episode | None] = [None] * self.num_envs
         self.counters: Counter = Counter()  # decisions by reason, over the agent's life
@@ -161,8 +136,7 @@ class BatchAgent:
     def reset_slots(self, slots: Sequence[int], episodes: Sequence[Episode]) -> None:
         """Start ``episodes[j]`` in slot ``slots[j]`` (call after the env's reset_slots)."""
         for slot, ep in zip(slots, episodes):
-            channel = CATEGORY_OFFSET + _target_category_id(ep.object_category) - 1
-            salt = zlib.crc32(f"{ep.scene_id}::{ep.episode_id}".encode()) & 0xFFFFFFFF
+            channel, salt = target_channel(ep.object_category), episode_salt(ep)
             self.states[slot] = init_state(self.spec, self.nav, jnp.int32(channel))
             self.slots[slot] = _Episode(ep, salt, np.random.default_rng([self.cfg.agent.seed, salt]))
             if self.scores is not None:

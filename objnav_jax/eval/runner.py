@@ -101,6 +101,7 @@ class BatchEvaluator:
         self._own_models = False
         self._env = None
         self._agent = None
+        self._jit = None  # the JitRunner of agent.rollout=jit
         self.env_steps = 0  # slot-steps of episodes (actions taken), over all runs
         self.picture_hook = None  # callable(record, agent, slot, running) for the first episodes
 
@@ -147,6 +148,9 @@ class BatchEvaluator:
 
     def close(self) -> None:
         self._drop_env()
+        if self._jit is not None:
+            self._jit.close()
+            self._jit = None
         if self._own_models and self._models is not None:
             self._models.close()
             self._models = None
@@ -163,6 +167,9 @@ class BatchEvaluator:
     def run(self, episodes: Iterable[Episode]) -> Iterator[dict]:
         """Yield one record per episode, in the order they finish. ``episodes`` is read lazily,
         one episode whenever a slot is free (a feed may grow while the run goes on)."""
+        if self.cfg.agent.rollout == "jit":
+            yield from self._run_jit(episodes)
+            return
         queue = _Feed(episodes)
         running: list[_Running | None] = [None] * self.num_envs
         collided = np.zeros(self.num_envs, bool)
@@ -189,6 +196,17 @@ class BatchEvaluator:
                 obs = None
                 continue
             yield from self._advance(agent, running, actions, positions, d_goal, d_obj, collided, obs)
+
+    def _run_jit(self, episodes: Iterable[Episode]) -> Iterator[dict]:
+        from objnav_jax.eval.jit_runner import JitRunner
+
+        if self._jit is None:
+            self._jit = JitRunner(self.cfg, self.num_envs)
+        before = self._jit.env_steps
+        for record in self._jit.run(episodes):
+            self.env_steps += self._jit.env_steps - before
+            before = self._jit.env_steps
+            yield record
 
     def _fill(self, env, agent, running, queue, free) -> Iterator[dict]:
         """Reset free slots with queued episodes; an episode whose reset raises is recorded."""

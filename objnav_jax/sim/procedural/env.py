@@ -30,7 +30,7 @@ from objnav_jax.sim.procedural.scene_io import load_scene
 from objnav_jax.sim.scene_paths import locate_scene
 from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation, StepResult
 
-__all__ = ["ProceduralEnv", "SlotTruth", "procedural_scene_file", "render_spec", "dynamics_spec", "yaw_from_quaternion", "yaw_quaternion"]
+__all__ = ["ProceduralEnv", "SlotTruth", "episode_pose", "procedural_scene_file", "render_spec", "dynamics_spec", "yaw_from_quaternion", "yaw_quaternion"]
 
 _CACHE_SIZE = 256  # scenes and distance fields kept in memory
 
@@ -81,7 +81,7 @@ def yaw_from_quaternion(q: Sequence[float]) -> float:
     return math.atan2(-fx, -fz)
 
 
-def _episode_pose(state: AgentState, start: jax.Array) -> jax.Array:
+def episode_pose(state: AgentState, start: jax.Array) -> jax.Array:
     """f32 [B, 3] (x forward, y left, theta CCW) relative to start f32 [B, 3] (x, z, yaw)."""
     dx, dz, ys = state.x - start[:, 0], state.z - start[:, 1], start[:, 2]
     px = -dx * jnp.sin(ys) - dz * jnp.cos(ys)
@@ -92,7 +92,7 @@ def _episode_pose(state: AgentState, start: jax.Array) -> jax.Array:
 @partial(jax.jit, static_argnums=(0,))
 def _records_batch(rspec: RenderSpec, tables: jax.Array, state: AgentState, start: jax.Array):
     records = jax.vmap(partial(column_records, rspec))(tables, state.x, state.z, state.yaw)
-    return records, _episode_pose(state, start)
+    return records, episode_pose(state, start)
 
 
 @partial(jax.jit, static_argnums=(0, 1))
@@ -190,23 +190,31 @@ class ProceduralEnv:
 
     # ------------------------------------------------------------------ BatchedEnv
 
+    def episode_arrays(self, ep: Episode) -> tuple[np.ndarray, np.ndarray, np.ndarray, SlotTruth]:
+        """What a slot needs to run ``ep``: scene tables i32 [G*G] (render.pack_scene), blocked
+        bool [G*G] (ground_truth.obstacles), start f32 [3] (world x, z, yaw) and the ground
+        truth; EpisodeError for a start outside the scene or a goal object not in it."""
+        scene, tables, blocked, _ = self._scene(ep.scene_id)
+        sx, sz = float(ep.start_position[0]), float(ep.start_position[2])
+        row, col = world_to_cell(sx, sz)
+        if not (0 <= row < GRID_CELLS and 0 <= col < GRID_CELLS):
+            raise EpisodeError(f"episode {ep.episode_id!r}: start position {ep.start_position} is outside "
+                               f"scene {ep.scene_id!r}")
+        start = np.array([sx, sz, yaw_from_quaternion(ep.start_rotation)], np.float32)
+        return tables, blocked, start, SlotTruth(scene, self._field(ep, scene), self._goal_objects(ep, scene))
+
     def reset_slots(self, slots: Sequence[int], episodes: Sequence[Episode]) -> None:
         if len(slots) != len(episodes):
             raise ValueError("reset_slots: slots and episodes differ in length")
         x, z, yaw = (np.array(a) for a in self._state)
         for slot, ep in zip(slots, episodes):
-            scene, tables, blocked, trav = self._scene(ep.scene_id)
-            sx, sz = float(ep.start_position[0]), float(ep.start_position[2])
-            row, col = world_to_cell(sx, sz)
-            if not (0 <= row < GRID_CELLS and 0 <= col < GRID_CELLS):
-                raise EpisodeError(f"episode {ep.episode_id!r}: start position {ep.start_position} is outside "
-                                   f"scene {ep.scene_id!r}")
+            tables, blocked, start, truth = self.episode_arrays(ep)
             self._host_tables[slot] = tables
             self._host_blocked[slot] = blocked
-            x[slot], z[slot], yaw[slot] = sx, sz, yaw_from_quaternion(ep.start_rotation)
-            self._start[slot] = (sx, sz, yaw[slot])
+            x[slot], z[slot], yaw[slot] = start
+            self._start[slot] = start
             self._active[slot] = True
-            self._truth[slot] = SlotTruth(scene, self._field(ep, scene), self._goal_objects(ep, scene))
+            self._truth[slot] = truth
         self._upload_scenes()
         self._state = AgentState(*(jnp.asarray(a, jnp.float32) for a in (x, z, yaw)))
         self._obs = None

@@ -1,0 +1,260 @@
+"""Whole-episode jitted rollout (``agent.rollout: jit``): simulator and agent in one compiled call.
+
+For the selectors that need no model (``random``, ``nearest``) on the procedural simulator with
+ground-truth semantics, :func:`rollout` runs a batch of episodes to their ends inside XLA: per
+slot a ``lax.while_loop`` of render -> ``kernels.perceive`` -> the rules of
+:mod:`~objnav_jax.agent.decide_jit` -> plan / frontier choice (``lax.cond``, crop size by
+``lax.switch``) -> ``kernels.act`` -> the simulator's step, until STOP or ``max_steps``. The
+slots run one after another (``lax.map``): vmapping would turn every conditional plan into one
+computed on every step, and run every slot as long as the slowest. The host sees only what the
+records need: per step the position, the action and the collision flag.
+
+It is the host loop (:class:`~objnav_jax.agent.loop.BatchAgent`) step for step, with three
+differences, each explained in docs/agent-eval.md ("Jitted rollout"): distances compared in f32
+(the host: f64), the blacklist holds the last ``BLACKLIST_SLOTS`` given-up goals, and Random
+Walking draws its actions with ``jax.random``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from objnav_jax.agent import decide_jit as dj
+from objnav_jax.agent import kernels
+from objnav_jax.agent.decide import Progress, Rules
+from objnav_jax.agent.navigation import GOAL_POINT, GOAL_TARGET, NavParams
+from objnav_jax.agent.state import AgentState, init_state
+from objnav_jax.maps import MapSpec, PlannerParams, pose_to_cell
+from objnav_jax.sim.procedural import dynamics
+from objnav_jax.sim.procedural.env import episode_pose
+from objnav_jax.sim.procedural.render import RenderSpec, column_records, shade_pixels
+from objnav_jax.sim.types import ACTION_STOP
+
+__all__ = ["BLACKLIST_SLOTS", "EpisodeInputs", "RolloutResult", "RolloutSpec", "rollout"]
+
+BLACKLIST_SLOTS = 64  # given-up goals kept per episode (the host keeps all; more is rare)
+
+
+@dataclass(frozen=True)
+class RolloutSpec:
+    """Everything static of a rollout (hashable: a jit static argument)."""
+
+    spec: MapSpec
+    nav: NavParams
+    planner: PlannerParams
+    frontier: kernels.FrontierParams
+    rules: Rules
+    render: RenderSpec
+    dynamics: dynamics.DynamicsSpec
+    max_steps: int
+    random_walk: bool  # agent.selector=random: random actions, no frontiers
+    decay: float  # map.value_decay (unused without a value map; perceive takes it)
+    blacklist_radius_cells: float
+
+
+class EpisodeInputs(NamedTuple):
+    """One batch of episodes: scene tables i32 [B, G*G] (render.pack_scene), blocked bool
+    [B, G*G] (ground_truth.obstacles), start f32 [B, 3] (world x, z, yaw), target map channel
+    i32 [B], salt u32 [B] (Random Walking's stream), active bool [B] (False: padding, no steps),
+    seed u32 [] (agent.seed)."""
+
+    tables: jax.Array
+    blocked: jax.Array
+    start: jax.Array
+    channel: jax.Array
+    salt: jax.Array
+    active: jax.Array
+    seed: jax.Array
+
+
+class RolloutResult(NamedTuple):
+    """Per episode: xz f32 [B, T + 1, 2] world positions (index 0: the start), action i32 [B, T],
+    collided bool [B, T], steps i32 [B] (valid prefix of the above), gave_up bool [B]."""
+
+    xz: jax.Array
+    action: jax.Array
+    collided: jax.Array
+    steps: jax.Array
+    gave_up: jax.Array
+
+
+class _Carry(NamedTuple):
+    sim: dynamics.AgentState
+    agent: AgentState
+    prog: dj.JitProgress
+    frontier_goal: jax.Array  # f32 [2] the chosen frontier (fine cells)
+    blacklist: jax.Array  # f32 [L, 2]
+    blacklist_n: jax.Array  # i32 [] goals ever added since the last clearing
+    collided: jax.Array
+    t: jax.Array
+    done: jax.Array
+    xz: jax.Array
+    action: jax.Array
+    hits: jax.Array
+
+
+def _crop_index(nav: NavParams, pts: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(size index, coarse lo i32 [2], hi i32 [2]) of the crop holding fine points f32 [P, 2]
+    (NavParams.choose_size)."""
+    lo = jnp.floor(pts.min(0) / nav.scale).astype(jnp.int32)
+    hi = jnp.floor(pts.max(0) / nav.scale).astype(jnp.int32)
+    need = jnp.max(hi - lo) + 1 + 8
+    idx = jnp.minimum(jnp.sum(jnp.array(nav.sizes) < need), len(nav.sizes) - 1)
+    return idx, lo, hi
+
+
+def _origin(nav: NavParams, lo: jax.Array, hi: jax.Array, size: int) -> jax.Array:
+    """NavParams.crop_origin on device: i32 [2]."""
+    limit = jnp.maximum(jnp.array(nav.coarse_shape, jnp.int32) - size, 0)
+    return jnp.minimum(jnp.maximum((lo + hi) // 2 - size // 2, 0), limit).astype(jnp.int32)
+
+
+def _crop_points(st: AgentState, agent_cell: jax.Array, goal: jax.Array | None) -> jax.Array:
+    box = st.explored_box.astype(jnp.float32)
+    pts = [box[:2], box[2:], agent_cell] + ([goal] if goal is not None else [])
+    return jnp.stack(pts)
+
+
+def _plan(rs: RolloutSpec, st: AgentState, pose, kind: int, goal: jax.Array | None):
+    """kernels.plan on the host's crop (BatchAgent._plan): (state, distance left, coarse cells)."""
+    agent = pose_to_cell(rs.spec, pose)
+    idx, lo, hi = _crop_index(rs.nav, _crop_points(st, agent, goal))
+    g = agent if goal is None else goal
+    branches = [
+        partial(lambda size, s: kernels.plan(rs.spec, rs.nav, size, s, _origin(rs.nav, lo, hi, size), jnp.int32(kind),
+                                             g, pose), size)
+        for size in rs.nav.sizes
+    ]
+    return lax.switch(idx, branches, st)
+
+
+def _frontier_info(rs: RolloutSpec, st: AgentState, pose):
+    agent = pose_to_cell(rs.spec, pose)
+    idx, lo, hi = _crop_index(rs.nav, _crop_points(st, agent, None))
+    branches = [
+        partial(lambda size, s: kernels.frontier_info(rs.spec, rs.nav, rs.frontier, size, s,
+                                                      _origin(rs.nav, lo, hi, size), pose), size)
+        for size in rs.nav.sizes
+    ]
+    return lax.switch(idx, branches, st)
+
+
+def _add(blacklist, n, goal, cond):
+    """Append ``goal`` f32 [2] when ``cond`` (a ring: the oldest goal is overwritten)."""
+    slot = n % blacklist.shape[0]
+    return jnp.where(cond, blacklist.at[slot].set(goal), blacklist), n + cond.astype(jnp.int32)
+
+
+def _select(rs: RolloutSpec, c: _Carry, st: AgentState, p: dj.JitProgress, pose):
+    """BatchAgent._select for one slot with the nearest selector: (state, progress, goal, blacklist, n)."""
+    pts, valid, dist, _, _ = _frontier_info(rs, st, pose)
+    valid = valid & (dist > rs.rules.goal_reached_m)
+    listed = jnp.arange(BLACKLIST_SLOTS) < jnp.minimum(c.blacklist_n, BLACKLIST_SLOTS)
+    d2 = jnp.sum((pts[:, None, :] - c.blacklist[None, :, :]) ** 2, axis=-1)  # [K, L]
+    allowed = valid & jnp.all(~listed[None, :] | (d2 > rs.blacklist_radius_cells**2), axis=1)
+    cleared = valid.any() & ~allowed.any()
+    allowed = jnp.where(cleared, valid, allowed)
+    n = jnp.where(cleared, 0, c.blacklist_n)
+    found = allowed.any()
+    goal = pts[jnp.argmin(jnp.where(allowed, dist, jnp.inf))]
+    boxed_in = ~found & ~jnp.isfinite(dist).any()
+    st = st._replace(blocked=jnp.where(boxed_in, False, st.blocked))
+    st, here = lax.cond(found, lambda s: _plan(rs, s, pose, GOAL_POINT, goal), lambda s: (s, jnp.float32(jnp.inf)), st)
+    here_m = here * rs.nav.planner.resolution_m
+    p = dj.after_select(p, found, here_m)
+    blacklist, n = _add(c.blacklist, n, goal, found & ~jnp.isfinite(here))
+    return st, p, jnp.where(found, goal, c.frontier_goal), blacklist, n
+
+
+def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
+    """One env-step of one slot: the observation of ``c.sim``, the agent's action, the move."""
+    tables, blocked, start, salt, seed = inp
+    res = rs.nav.planner.resolution_m
+    pose = episode_pose(jax.tree.map(lambda a: a[None], c.sim), start[None])[0]
+    # the renderer's two stages apart (as ProceduralEnv jits them): fused, XLA recomputes per pixel
+    records = lax.optimization_barrier(column_records(rs.render, tables, c.sim.x, c.sim.z, c.sim.yaw))
+    views = shade_pixels(rs.render, records)
+    st, (seen, goal_explored, here) = kernels.perceive(
+        rs.spec, rs.nav, rs.planner, None, c.agent, views.depth, views.semantic, pose, c.collided, jnp.float32(0.0),
+        jnp.float32(rs.decay),
+    )
+    p = dj.begin_step(c.prog)
+    why = dj.target_plan_reason(p, seen, c.collided, rs.rules)
+
+    def plan_target(args):
+        s, q = args
+        s, h = _plan(rs, s, pose, GOAL_TARGET, None)
+        return s, dj.after_target_plan(q, why, h * res, rs.rules)
+
+    st, p = lax.cond(why != dj.NO_REASON, plan_target, lambda a: a, (st, p))
+    goal, blacklist, n = c.frontier_goal, c.blacklist, c.blacklist_n
+    if not rs.random_walk:
+        explore = p.mode != dj.TARGET
+        why = jnp.where(explore, dj.reselect_reason(p, here * res, goal_explored, rs.rules), dj.NO_REASON)
+        give_up_goal = (why == dj.RESELECT_REASONS.index("stuck")) | (why == dj.RESELECT_REASONS.index("unreachable"))
+        blacklist, n = _add(blacklist, n, goal, give_up_goal)
+        replan = explore & (why == dj.NO_REASON) & c.collided & (p.mode == dj.EXPLORE)
+
+        def replan_goal(args):
+            s, q = args
+            s, h = _plan(rs, s, pose, GOAL_POINT, goal)
+            return s, q._replace(best=(h * res).astype(jnp.float32))
+
+        st, p = lax.cond(replan, replan_goal, lambda a: a, (st, p))
+        c = c._replace(blacklist=blacklist, blacklist_n=n)
+        st, p, goal, blacklist, n = lax.cond(
+            why != dj.NO_REASON,
+            lambda a: _select(rs, c, a[0], a[1], pose),
+            lambda a: (a[0], a[1], goal, blacklist, n),
+            (st, p),
+        )
+    action, here = kernels.act(rs.spec, rs.nav, st.field, st.field_origin, pose)
+    key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), salt), p.step) if rs.random_walk else None
+    p, action = dj.final_action(p, action, here * res, rs.rules, key)
+    sim, hit = dynamics.step_agent(rs.dynamics, blocked, c.sim, action)
+    t = c.t + 1
+    return _Carry(
+        sim, st, p, goal, blacklist, n, hit, t,
+        (action == ACTION_STOP) | (t >= rs.max_steps),
+        c.xz.at[t].set(jnp.stack([sim.x, sim.z])),
+        c.action.at[c.t].set(action),
+        c.hits.at[c.t].set(hit),
+    )
+
+
+def _episode(rs: RolloutSpec, inp):
+    tables, blocked, start, channel, salt, active, seed = inp
+    sim = dynamics.AgentState(start[0], start[1], start[2])
+    T = rs.max_steps
+    init = _Carry(
+        sim=sim,
+        agent=init_state(rs.spec, rs.nav, channel),
+        prog=dj.from_progress(Progress()),
+        frontier_goal=jnp.zeros(2, jnp.float32),
+        blacklist=jnp.zeros((BLACKLIST_SLOTS, 2), jnp.float32),
+        blacklist_n=jnp.int32(0),
+        collided=jnp.bool_(False),
+        t=jnp.int32(0),
+        done=~active,
+        xz=jnp.zeros((T + 1, 2), jnp.float32).at[0].set(start[:2]),
+        action=jnp.zeros(T, jnp.int32),
+        hits=jnp.zeros(T, jnp.bool_),
+    )
+    step = partial(_step, rs, (tables, blocked, start, salt, seed))
+    out = lax.while_loop(lambda c: ~c.done, step, init)
+    return out.xz, out.action, out.hits, out.t, out.prog.gave_up
+
+
+@partial(jax.jit, static_argnums=0)
+def rollout(rs: RolloutSpec, episodes: EpisodeInputs) -> RolloutResult:
+    """Run every episode of the batch to its end (STOP or ``rs.max_steps``), one slot after
+    another; see the module docstring."""
+    seed = jnp.broadcast_to(episodes.seed, episodes.salt.shape)
+    per_slot = (episodes.tables, episodes.blocked, episodes.start, episodes.channel, episodes.salt, episodes.active, seed)
+    return RolloutResult(*lax.map(partial(_episode, rs), per_slot))
