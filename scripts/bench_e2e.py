@@ -3,6 +3,10 @@ selectors: env-steps/s at a batch size, after a warm-up that compiles every shap
 
     .venv/bin/python scripts/bench_e2e.py --json results/bench_e2e.json [--num-envs 16] [--steps 1500]
 
+Each row names its ``rollout``: ``host`` (the per-step loop, every selector) or ``jit`` (the
+whole-episode jitted rollout, ``--jit-selectors``), and the agent's ms per env-step beyond the
+simulator's own (the simulator alone, random actions at the same batch, is timed first).
+
 For each selector: a warm-up run (``--warmup`` episodes of ``--warmup-steps`` steps, the same
 shapes), then a timed run of the next episodes until ``--steps`` env-steps are done (episodes
 cut by a lowered ``sim.max_steps`` keep every slot busy). Reported: env-steps/s (wall), env-steps
@@ -23,9 +27,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import numpy as np
+
 from objnav_jax.config import load_config
+from objnav_jax.eval.jit_runner import JitRunner
 from objnav_jax.eval.runner import BatchEvaluator
 from objnav_jax.sim import load_episodes
+from objnav_jax.sim.procedural.env import ProceduralEnv
 
 CONFIGS = {
     "random": "configs/selectors/random_walk.yaml",
@@ -35,10 +43,31 @@ CONFIGS = {
 }
 
 
+def common_overrides(num_envs: int, seed: int, overrides=()) -> list[str]:
+    return [f"sim.num_envs={num_envs}", f"dataset.seed={seed}", "dataset.num_scenes=8",
+            "dataset.episodes_per_scene=12", "eval.progress=false", *overrides]
+
+
+def bench_sim(num_envs: int, seed: int, steps: int) -> float:
+    """env-steps/s of the procedural simulator alone (random actions, no agent) at this batch."""
+    cfg = load_config(CONFIGS["random"], common_overrides(num_envs, seed))
+    env = ProceduralEnv(cfg, num_envs)
+    env.reset_slots(list(range(num_envs)), load_episodes(cfg)[:num_envs])
+    rng = np.random.default_rng(0)
+    for _ in range(5):  # compile
+        env.step(rng.integers(1, 4, num_envs))
+    n = max(20, steps // num_envs)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        env.step(rng.integers(1, 4, num_envs))
+    rate = n * num_envs / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
 def bench(selector: str, num_envs: int, steps: int, warmup: int, warmup_steps: int, seed: int, models=None,
-          overrides: tuple[str, ...] = ()) -> dict:
-    common = [f"sim.num_envs={num_envs}", f"dataset.seed={seed}", "dataset.num_scenes=8",
-              "dataset.episodes_per_scene=12", "eval.progress=false", *overrides]
+          overrides: tuple[str, ...] = (), rollout: str = "host") -> dict:
+    common = common_overrides(num_envs, seed, (*overrides, f"agent.rollout={rollout}"))
     cfg = load_config(CONFIGS[selector], common)
     episodes = load_episodes(cfg)
     if models is None and selector in ("value", "lm"):
@@ -47,20 +76,30 @@ def bench(selector: str, num_envs: int, steps: int, warmup: int, warmup_steps: i
         models = build_models(cfg)  # shared by the runs below (an evaluator closes only models it built)
     warm = BatchEvaluator(load_config(CONFIGS[selector], common + [f"sim.max_steps={warmup_steps}"]),
                           num_envs, models=models)
-    for _ in warm.run(episodes[:warmup]):
-        pass
+    if rollout == "host":
+        for _ in warm.run(episodes[:warmup]):
+            pass
     timed = BatchEvaluator(cfg, num_envs, models=models)
-    timed._ensure()[1].warm_up()  # every planning crop size compiled before the clock starts
+    if rollout == "host":
+        timed.agent.warm_up()  # every planning crop size compiled before the clock starts
+    else:
+        JitRunner(cfg, num_envs).warm_up(episodes[0])  # the same compiled rollout (jax's cache)
     t0, c0 = time.perf_counter(), time.process_time()
     done = 0
-    for _ in timed.run(episodes[warmup:]):
-        done += 1
-        if timed.env_steps >= steps:
-            break
+    if rollout == "host":
+        for _ in timed.run(episodes[warmup:]):
+            done += 1
+            if timed.env_steps >= steps:
+                break
+    else:  # whole chunks: a chunk's steps count only when it ends, so run a fixed set to its end
+        for _ in timed.run(episodes[warmup : warmup + 2 * num_envs]):
+            done += 1
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     warm.close()
+    timed.close()
     return {
         "selector": selector,
+        "rollout": rollout,
         "num_envs": num_envs,
         "env_steps": timed.env_steps,
         "episodes_finished": done,
@@ -80,17 +119,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=16, help="warm-up episodes")
     p.add_argument("--warmup-steps", type=int, default=60, help="sim.max_steps of the warm-up episodes")
     p.add_argument("--seed", type=int, default=2)
-    p.add_argument("--selectors", nargs="+", default=["nearest", "value", "lm"])
+    p.add_argument("--selectors", nargs="*", default=["nearest", "value", "lm"], help="selectors timed in the host loop")
+    p.add_argument("--jit-selectors", nargs="*", default=["nearest", "random"],
+                   help="selectors also timed as jitted rollouts (agent.rollout=jit)")
     p.add_argument("--set", dest="overrides", action="append", default=[], help="extra section.key=value")
     args = p.parse_args(argv)
+    sim_rate = bench_sim(args.num_envs, args.seed, args.steps)
+    print(json.dumps({"simulator_env_steps_per_s": round(sim_rate, 1)}), flush=True)
     rows, models = [], None
-    for sel in args.selectors:
+    runs = [(s, "host") for s in args.selectors] + [(s, "jit") for s in args.jit_selectors]
+    for sel, rollout in runs:
         row, m = bench(sel, args.num_envs, args.steps, args.warmup, args.warmup_steps, args.seed, models,
-                       tuple(args.overrides))
+                       tuple(args.overrides), rollout)
         models = models or m
+        # the agent's share of an env-step: its time per env-step less the simulator's alone
+        row["agent_ms_per_env_step"] = round(1000 * (1 / row["env_steps_per_s"] - 1 / sim_rate), 3)
         rows.append(row)
         print(json.dumps(row), flush=True)
-    result = {"cpu_count": os.cpu_count(), "rows": rows}
+    result = {"cpu_count": os.cpu_count(), "simulator_env_steps_per_s": round(sim_rate, 1), "rows": rows}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     return 0

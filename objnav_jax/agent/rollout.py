@@ -121,28 +121,46 @@ def _crop_points(st: AgentState, agent_cell: jax.Array, goal: jax.Array | None) 
     return jnp.stack(pts)
 
 
-def _plan(rs: RolloutSpec, st: AgentState, pose, kind: int, goal: jax.Array | None):
-    """kernels.plan on the host's crop (BatchAgent._plan): (state, distance left, coarse cells)."""
+class _Plan(NamedTuple):
+    """A new plan of one slot: the AgentState fields it changes, and the distance left at the
+    agent (coarse cells). Conditionals return these few small arrays, never the state: XLA
+    would copy the whole map (~10 MB) out of every branch."""
+
+    field: jax.Array
+    field_origin: jax.Array
+    goal: jax.Array
+    here: jax.Array
+
+    @classmethod
+    def of(cls, st: AgentState) -> _Plan:
+        return cls(st.field, st.field_origin, st.goal, jnp.float32(jnp.inf))
+
+    def into(self, st: AgentState) -> AgentState:
+        return st._replace(field=self.field, field_origin=self.field_origin, goal=self.goal)
+
+
+def _plan(rs: RolloutSpec, st: AgentState, pose, kind: int, goal: jax.Array | None) -> _Plan:
+    """kernels.plan on the host's crop (BatchAgent._plan)."""
     agent = pose_to_cell(rs.spec, pose)
     idx, lo, hi = _crop_index(rs.nav, _crop_points(st, agent, goal))
     g = agent if goal is None else goal
-    branches = [
-        partial(lambda size, s: kernels.plan(rs.spec, rs.nav, size, s, _origin(rs.nav, lo, hi, size), jnp.int32(kind),
-                                             g, pose), size)
-        for size in rs.nav.sizes
-    ]
-    return lax.switch(idx, branches, st)
+
+    def branch(size):
+        new, here = kernels.plan(rs.spec, rs.nav, size, st, _origin(rs.nav, lo, hi, size), jnp.int32(kind), g, pose)
+        return _Plan(new.field, new.field_origin, new.goal, here)
+
+    return lax.switch(idx, [partial(branch, size) for size in rs.nav.sizes])
 
 
 def _frontier_info(rs: RolloutSpec, st: AgentState, pose):
     agent = pose_to_cell(rs.spec, pose)
     idx, lo, hi = _crop_index(rs.nav, _crop_points(st, agent, None))
     branches = [
-        partial(lambda size, s: kernels.frontier_info(rs.spec, rs.nav, rs.frontier, size, s,
-                                                      _origin(rs.nav, lo, hi, size), pose), size)
+        partial(lambda size: kernels.frontier_info(rs.spec, rs.nav, rs.frontier, size, st,
+                                                   _origin(rs.nav, lo, hi, size), pose), size)
         for size in rs.nav.sizes
     ]
-    return lax.switch(idx, branches, st)
+    return lax.switch(idx, branches)
 
 
 def _add(blacklist, n, goal, cond):
@@ -152,7 +170,8 @@ def _add(blacklist, n, goal, cond):
 
 
 def _select(rs: RolloutSpec, c: _Carry, st: AgentState, p: dj.JitProgress, pose):
-    """BatchAgent._select for one slot with the nearest selector: (state, progress, goal, blacklist, n)."""
+    """BatchAgent._select for one slot with the nearest selector: (plan, progress, goal,
+    blacklist, its count, boxed in: the collision marks are to be cleared)."""
     pts, valid, dist, _, _ = _frontier_info(rs, st, pose)
     valid = valid & (dist > rs.rules.goal_reached_m)
     listed = jnp.arange(BLACKLIST_SLOTS) < jnp.minimum(c.blacklist_n, BLACKLIST_SLOTS)
@@ -164,12 +183,10 @@ def _select(rs: RolloutSpec, c: _Carry, st: AgentState, p: dj.JitProgress, pose)
     found = allowed.any()
     goal = pts[jnp.argmin(jnp.where(allowed, dist, jnp.inf))]
     boxed_in = ~found & ~jnp.isfinite(dist).any()
-    st = st._replace(blocked=jnp.where(boxed_in, False, st.blocked))
-    st, here = lax.cond(found, lambda s: _plan(rs, s, pose, GOAL_POINT, goal), lambda s: (s, jnp.float32(jnp.inf)), st)
-    here_m = here * rs.nav.planner.resolution_m
-    p = dj.after_select(p, found, here_m)
-    blacklist, n = _add(c.blacklist, n, goal, found & ~jnp.isfinite(here))
-    return st, p, jnp.where(found, goal, c.frontier_goal), blacklist, n
+    plan = lax.cond(found, lambda: _plan(rs, st, pose, GOAL_POINT, goal), lambda: _Plan.of(st))
+    p = dj.after_select(p, found, plan.here * rs.nav.planner.resolution_m)
+    blacklist, n = _add(c.blacklist, n, goal, found & ~jnp.isfinite(plan.here))
+    return plan, p, jnp.where(found, goal, c.frontier_goal), blacklist, n, boxed_in
 
 
 def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
@@ -187,12 +204,12 @@ def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
     p = dj.begin_step(c.prog)
     why = dj.target_plan_reason(p, seen, c.collided, rs.rules)
 
-    def plan_target(args):
-        s, q = args
-        s, h = _plan(rs, s, pose, GOAL_TARGET, None)
-        return s, dj.after_target_plan(q, why, h * res, rs.rules)
+    def plan_target(q):
+        plan = _plan(rs, st, pose, GOAL_TARGET, None)
+        return plan, dj.after_target_plan(q, why, plan.here * res, rs.rules)
 
-    st, p = lax.cond(why != dj.NO_REASON, plan_target, lambda a: a, (st, p))
+    plan, p = lax.cond(why != dj.NO_REASON, plan_target, lambda q: (_Plan.of(st), q), p)
+    st = plan.into(st)
     goal, blacklist, n = c.frontier_goal, c.blacklist, c.blacklist_n
     if not rs.random_walk:
         explore = p.mode != dj.TARGET
@@ -201,19 +218,20 @@ def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
         blacklist, n = _add(blacklist, n, goal, give_up_goal)
         replan = explore & (why == dj.NO_REASON) & c.collided & (p.mode == dj.EXPLORE)
 
-        def replan_goal(args):
-            s, q = args
-            s, h = _plan(rs, s, pose, GOAL_POINT, goal)
-            return s, q._replace(best=(h * res).astype(jnp.float32))
+        def replan_goal(q):
+            plan = _plan(rs, st, pose, GOAL_POINT, goal)
+            return plan, q._replace(best=(plan.here * res).astype(jnp.float32))
 
-        st, p = lax.cond(replan, replan_goal, lambda a: a, (st, p))
+        plan, p = lax.cond(replan, replan_goal, lambda q: (_Plan.of(st), q), p)
+        st = plan.into(st)
         c = c._replace(blacklist=blacklist, blacklist_n=n)
-        st, p, goal, blacklist, n = lax.cond(
+        plan, p, goal, blacklist, n, boxed_in = lax.cond(
             why != dj.NO_REASON,
-            lambda a: _select(rs, c, a[0], a[1], pose),
-            lambda a: (a[0], a[1], goal, blacklist, n),
-            (st, p),
+            lambda q: _select(rs, c, st, q, pose),
+            lambda q: (_Plan.of(st), q, goal, blacklist, n, jnp.bool_(False)),
+            p,
         )
+        st = plan.into(st)._replace(blocked=st.blocked & ~boxed_in)
     action, here = kernels.act(rs.spec, rs.nav, st.field, st.field_origin, pose)
     key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), salt), p.step) if rs.random_walk else None
     p, action = dj.final_action(p, action, here * res, rs.rules, key)
