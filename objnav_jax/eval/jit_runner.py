@@ -26,9 +26,15 @@ from objnav_jax.eval.records import episode_record, error_record, error_text
 from objnav_jax.sim.procedural import ground_truth as gt
 from objnav_jax.sim.types import Episode
 
-__all__ = ["JIT_SELECTORS", "JitRunner", "check_jit_config"]
+__all__ = ["JIT_SELECTORS", "JitRunner", "check_jit_config", "check_rollout", "rollout_spec"]
 
 JIT_SELECTORS = ("random", "nearest")  # selectors the jitted rollout runs (no model, no host state)
+
+
+def check_rollout(cfg: Config) -> None:
+    """UserError (one line) for ``agent.rollout=jit`` with what it cannot run; host runs all."""
+    if cfg.agent.rollout == "jit":
+        check_jit_config(cfg)
 
 
 def check_jit_config(cfg: Config) -> None:

@@ -26,6 +26,7 @@ import numpy as np
 from objnav_jax.compile_cache import enable_compile_cache
 from objnav_jax.config import Config, dump_config
 from objnav_jax.errors import UserError
+from objnav_jax.eval.jit_runner import check_rollout
 from objnav_jax.eval.metrics import EpisodeMetrics
 from objnav_jax.eval.progress import RunProgress
 from objnav_jax.eval.records import episode_record, error_record, error_text
@@ -97,6 +98,7 @@ class BatchEvaluator:
         self.cfg = cfg
         self.num_envs = int(num_envs or cfg.sim.num_envs)
         enable_compile_cache(cfg.eval.compile_cache)  # before the first kernel compiles
+        check_rollout(cfg)
         self._models = models
         self._own_models = False
         self._env = None
@@ -120,6 +122,11 @@ class BatchEvaluator:
     def agent(self):
         """The BatchAgent of this evaluator (built on first use)."""
         return self._ensure()[1]
+
+    @property
+    def env(self):
+        """The BatchedEnv of this evaluator (built on first use; rebuilt after an error)."""
+        return self._ensure()[0]
 
     def _ensure(self):
         if self._env is None:
@@ -301,6 +308,7 @@ def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> di
         until_stopped,
     )
 
+    check_rollout(cfg)  # before the run folder is touched
     out_dir = Path(out_dir)
     with sigterm_grace(cfg.eval.term_grace_s), open_run(cfg, out_dir, resume) as (writer, identity):
         dump_config(cfg, out_dir / "config.yaml")

@@ -1,0 +1,98 @@
+"""Where an env-step's time goes in the host loop: the simulator and each agent kernel, timed.
+
+    .venv/bin/python scripts/profile_agent.py --json results/profile_agent.json [--selector nearest]
+
+Runs ``--steps`` env-steps of the built-in benchmark (batch ``--num-envs``, 160 x 120, GT) with
+``agent.host_threads=1``, each kernel call and simulator step waited for and timed (so the
+total is a little above an unprofiled run's), after a warm-up that compiles every shape.
+Prints, per part, the ms per env-step and its share; "host rules and glue" is the rest of
+``BatchAgent.act`` (decisions, selector, host copies).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jax
+
+from objnav_jax.agent import kernels
+from objnav_jax.config import load_config
+from objnav_jax.eval.runner import BatchEvaluator
+from objnav_jax.sim import load_episodes
+
+CONFIGS = {"nearest": "configs/selectors/frontier_nearest.yaml", "random": "configs/selectors/random_walk.yaml"}
+TIMED_KERNELS = ("perceive", "frontier_info", "plan", "act")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--json", required=True)
+    p.add_argument("--selector", default="nearest", choices=sorted(CONFIGS))
+    p.add_argument("--num-envs", type=int, default=16)
+    p.add_argument("--steps", type=int, default=1500)
+    p.add_argument("--seed", type=int, default=2)
+    args = p.parse_args(argv)
+    cfg = load_config(CONFIGS[args.selector], [f"sim.num_envs={args.num_envs}", f"dataset.seed={args.seed}",
+                                               "dataset.num_scenes=8", "dataset.episodes_per_scene=12",
+                                               "eval.progress=false", "agent.host_threads=1"])
+    episodes = load_episodes(cfg)
+    spent: dict[str, float] = defaultdict(float)
+    calls: dict[str, int] = defaultdict(int)
+
+    def timed(name, fn):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            out = jax.block_until_ready(fn(*a, **k))
+            spent[name] += time.perf_counter() - t0
+            calls[name] += 1
+            return out
+        return wrapper
+
+    for name in TIMED_KERNELS:  # the agent calls them as kernels.<name>
+        setattr(kernels, name, timed(name, getattr(kernels, name)))
+    evaluator = BatchEvaluator(cfg, args.num_envs)
+    evaluator.agent.warm_up()
+    for _ in evaluator.run(episodes[: args.num_envs]):  # warm-up: the simulator's shapes too
+        if evaluator.env_steps >= 200:
+            break
+    evaluator.close()
+    spent.clear(), calls.clear()
+    evaluator = BatchEvaluator(cfg, args.num_envs)
+    env, agent = evaluator.env, evaluator.agent
+    env.step = timed("simulator step", env.step)
+    agent.act = timed("agent act (total)", agent.act)
+    t0 = time.perf_counter()
+    for _ in evaluator.run(episodes[args.num_envs :]):
+        if evaluator.env_steps >= args.steps:
+            break
+    wall = time.perf_counter() - t0
+    n = evaluator.env_steps
+    evaluator.close()
+    kernels_total = sum(spent[k] for k in TIMED_KERNELS)
+    parts = {"simulator step": spent["simulator step"]}
+    parts.update({f"kernels.{k}": spent[k] for k in TIMED_KERNELS})
+    parts["host rules and glue"] = spent["agent act (total)"] - kernels_total
+    parts["runner (records, metrics)"] = wall - spent["agent act (total)"] - spent["simulator step"]
+    rows = [{"part": k, "ms_per_env_step": round(1000 * v / n, 3), "share": round(v / wall, 3),
+             "calls_per_env_step": round(calls.get(k.removeprefix("kernels."), 0) / n, 3)} for k, v in parts.items()]
+    result = {"selector": args.selector, "num_envs": args.num_envs, "env_steps": n, "wall_s": round(wall, 2),
+              "env_steps_per_s": round(n / wall, 1), "load_average_1m": os.getloadavg()[0], "rows": rows}
+    for row in rows:
+        print(json.dumps(row))
+    print(json.dumps({k: v for k, v in result.items() if k != "rows"}))
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
