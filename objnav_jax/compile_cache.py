@@ -3,8 +3,9 @@ per run (``eval.compile_cache``: ``auto`` = the user's cache directory, a path, 
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
+
+from objnav_jax.user_cache import cache_dir
 
 __all__ = ["compile_cache_dir", "enable_compile_cache"]
 
@@ -12,11 +13,7 @@ __all__ = ["compile_cache_dir", "enable_compile_cache"]
 def compile_cache_dir(setting: str) -> Path | None:
     """The folder of ``setting``: ``auto`` -> ``$XDG_CACHE_HOME/objnav-jax/jax`` (default
     ``~/.cache``), ``none`` or empty -> None, anything else a path (``~`` expanded)."""
-    if setting in ("", "none"):
-        return None
-    if setting == "auto":
-        return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "objnav-jax" / "jax"
-    return Path(setting).expanduser()
+    return cache_dir(setting, "jax")
 
 
 def enable_compile_cache(setting: str) -> Path | None:

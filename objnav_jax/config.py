@@ -71,6 +71,9 @@ class SimConfig:
     max_steps: int = _rng(1, 100000, default=500)
     num_envs: int = _rng(1, 4096, default=16)  # environments stepped as one batch
     scenes_dir: str = "data/scenes/procedural"  # procedural scene files, or habitat scene root
+    # procedural: the ground truth's geodesic fields kept on disk (the dataset generator fills
+    # it): auto (the user's cache dir), a folder, or none
+    ground_truth_cache: str = "auto"
     scene_dataset_config: str = ""  # habitat-sim *.scene_dataset_config.json (habitat only)
     gpu_device_id: int = _rng(-1, 64, default=0)  # habitat-sim renderer GPU; -1 (EGL device 0) where none
     # habitat-sim navmesh voxel height (m; NavMeshSettings.cell_height, 0.2 by default): the

@@ -65,7 +65,7 @@ VOLATILE_KEYS = frozenset(
         "eval.max_episode_tries",
         "eval.term_grace_s",
         "eval.compile_cache",
-        "eval.compile_cache",
+        "sim.ground_truth_cache",
         "ray.*",
     }
 )

@@ -36,11 +36,13 @@ from objnav_jax.categories import GOAL_CATEGORIES
 from objnav_jax.config import Config
 from objnav_jax.sim.episodes import write_episodes
 from objnav_jax.sim.procedural import ground_truth as gt
+from objnav_jax.sim.procedural.field_cache import FieldCache
 from objnav_jax.sim.procedural.furniture import PASSAGE_RADIUS_M
 from objnav_jax.sim.procedural.scene import generate_scene
 from objnav_jax.sim.procedural.scene_io import FORMAT_VERSION, save_scene, scene_generator_version
 from objnav_jax.sim.procedural.scene_types import Scene, cell_to_world, world_to_cell
 from objnav_jax.sim.types import Episode, ObjectGoal
+from objnav_jax.user_cache import cache_dir
 
 __all__ = ["GENERATOR_VERSION", "ensure_dataset", "generate_dataset", "sample_episodes", "scene_id", "scene_seed",
            "scene_with_episodes"]
@@ -105,8 +107,10 @@ def _start_cells(scene: Scene) -> np.ndarray:
 
 
 def sample_episodes(scene: Scene, sid: str, count: int, radius_m: float, rng: np.random.Generator,
-                    id_offset: int = 0, eye_height_m: float = 0.88) -> list[Episode]:
-    """``count`` episodes in ``scene`` (fewer only if no goal category admits a start)."""
+                    id_offset: int = 0, eye_height_m: float = 0.88, fields: FieldCache | None = None) -> list[Episode]:
+    """``count`` episodes in ``scene`` (fewer only if no goal category admits a start); the
+    geodesic fields go through ``fields`` (left on disk for the evaluation's ground truth)."""
+    fields = fields or FieldCache(None)
     trav = gt.traversible(scene, radius_m)
     present = [c for c in GOAL_CATEGORIES if any(o.category == c for o in scene.objects)]
     cache: dict[str, tuple] = {}
@@ -117,7 +121,7 @@ def sample_episodes(scene: Scene, sid: str, count: int, radius_m: float, rng: np
         category = present[int(rng.integers(len(present)))]
         if category not in cache:
             goals = _goals(scene, trav, category, rng, eye_height_m)
-            field = gt.geodesic_field(gt.obstacles(scene), radius_m, _view_point_cells(goals)) if goals else None
+            field = fields.field(gt.obstacles(scene), radius_m, _view_point_cells(goals)) if goals else None
             cache[category] = (goals, field)
         goals, field = cache[category]
         start = _sample_start(goals, field, free, rng) if goals else None
@@ -181,8 +185,9 @@ def scene_with_episodes(cfg: Config, seed: int, k: int, per_scene: int, sid: str
     (deterministic in ``seed`` and ``k``; episode ids count from ``id_offset``)."""
     scene = generate_scene(scene_seed(seed, k))
     rng = np.random.default_rng(np.random.SeedSequence([seed, k, 1]))
+    fields = FieldCache(cache_dir(cfg.sim.ground_truth_cache, "ground_truth"))
     return scene, sample_episodes(scene, sid, per_scene, cfg.sim.agent_radius_m, rng, id_offset=id_offset,
-                                  eye_height_m=cfg.sim.camera_height_m)
+                                  eye_height_m=cfg.sim.camera_height_m, fields=fields)
 
 
 def ensure_dataset(cfg: Config) -> Path:

@@ -23,12 +23,14 @@ import numpy as np
 
 from objnav_jax.config import Config
 from objnav_jax.sim.procedural import ground_truth as gt
+from objnav_jax.sim.procedural.field_cache import FieldCache
 from objnav_jax.sim.procedural.dynamics import AgentState, DynamicsSpec, step_agent, wrap_angle
 from objnav_jax.sim.procedural.render import Records, RenderSpec, Views, column_records, pack_scene, shade_pixels
 from objnav_jax.sim.procedural.scene_types import GRID_CELLS, Scene, SceneObject, world_to_cell
 from objnav_jax.sim.procedural.scene_io import load_scene
 from objnav_jax.sim.scene_paths import locate_scene
 from objnav_jax.sim.types import ACTION_STOP, Episode, EpisodeError, Observation, StepResult
+from objnav_jax.user_cache import cache_dir
 
 __all__ = ["ProceduralEnv", "SlotTruth", "episode_pose", "procedural_scene_file", "render_spec", "dynamics_spec", "yaw_from_quaternion", "yaw_quaternion"]
 
@@ -136,6 +138,7 @@ class ProceduralEnv:
         self._truth: list[SlotTruth | None] = [None] * self._b
         self._scenes: OrderedDict[str, tuple[Scene, np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
         self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._field_cache = FieldCache(cache_dir(cfg.sim.ground_truth_cache, "ground_truth"))
         self._obs: Observation | None = None
 
     @property
@@ -165,7 +168,7 @@ class ProceduralEnv:
             row, col = world_to_cell(pts[:, 0], pts[:, 2])
             cells = np.stack([row, col], axis=1).astype(np.int64)
             ok = np.all((cells >= 0) & (cells < GRID_CELLS), axis=1)
-            self._fields[key] = gt.geodesic_field(gt.obstacles(scene), self._cfg.sim.agent_radius_m, cells[ok])
+            self._fields[key] = self._field_cache.field(gt.obstacles(scene), self._cfg.sim.agent_radius_m, cells[ok])
             if len(self._fields) > _CACHE_SIZE:
                 self._fields.popitem(last=False)
         return self._fields[key]
