@@ -84,17 +84,31 @@ class EpisodeLedger:
         of tries, queues the rest again (first in line)."""
         failed = list(self.held.pop(worker, {}).values())
         self.solo.discard(worker)
-        out = []
-        for ep in reversed(failed):
-            key = episode_key(ep)
-            self.tries[key] += 1
-            if self.tries[key] >= self.max_tries:
-                out.append(error_record(self.cfg, ep, message, self.tries[key]))
-            elif self.tries[key] == self.max_tries - 1:
-                self.solo_pending.appendleft(ep)
-            else:
-                self.pending.appendleft(ep)
+        out = [r for ep in reversed(failed) if (r := self._failed_try(ep, message)) is not None]
         return out[::-1]
+
+    def fail_episode(self, worker: int, episode: Episode, message: str) -> dict | None:
+        """One episode of ``worker`` failed a try (its evaluator caught the exception): its error
+        record when out of tries, else None (queued again, first in line)."""
+        self.held.get(worker, {}).pop(episode_key(episode), None)
+        if not self.held.get(worker):
+            self.solo.discard(worker)
+        return self._failed_try(episode, message)
+
+    def attempt(self, record: dict) -> int:
+        """The try a finished record came from (1 + the failed tries before it)."""
+        return self.tries[episode_key(record)] + 1
+
+    def _failed_try(self, ep: Episode, message: str) -> dict | None:
+        key = episode_key(ep)
+        self.tries[key] += 1
+        if self.tries[key] >= self.max_tries:
+            return error_record(self.cfg, ep, message, self.tries[key])
+        if self.tries[key] == self.max_tries - 1:
+            self.solo_pending.appendleft(ep)
+        else:
+            self.pending.appendleft(ep)
+        return None
 
     def holding(self, worker: int) -> int:
         return len(self.held.get(worker, {}))
@@ -112,7 +126,7 @@ class WorkerStats:
 
     episodes: int = 0
     env_steps: int = 0
-    failures: int = 0  # unfinished episode sets lost to a death or an exception
+    failures: int = 0  # failed tries and unfinished episode sets lost to a death or an exception
     restarts: int = 0
     probe_failures: int = 0  # failed calls in a row while waiting for a restart
     pids: list[int] = field(default_factory=list)
@@ -193,7 +207,13 @@ class _Driver:
             self.probes[self.workers[i].info.remote()] = i
             return
         written = 0
+        for episode, message in reply["failed"]:  # tries the worker's evaluator saw fail: ours to retry
+            self.stats[i].failures += 1
+            self.stats[i].errors.append(message)
+            record = self.ledger.fail_episode(i, episode, message)
+            written += record is not None and self.writer.write(record)
         for record in reply["records"]:
+            record = {**record, "tries": self.ledger.attempt(record)}
             self.ledger.finish(i, record)
             if self.writer.write(record):
                 written += 1

@@ -6,8 +6,9 @@ episodes that the driver keeps topped up: each ``run`` takes what the inbox hold
 starts; finished records wait in an outbox until the driver's next
 :meth:`EnvWorker.exchange`. Model calls go to the shared model actor.
 
-The evaluator retries and records per-episode errors itself; an exception that escapes it
-fails the worker's unfinished episodes: the next exchange reports it (with the records
+Retries are the driver's (its ledger counts every episode's tries): an episode whose try fails
+inside the evaluator is handed back as ``failed`` (episode, message) in the next exchange, not
+retried here. An exception that escapes the evaluator fails the worker's unfinished episodes: the next exchange reports it (with the records
 finished before it), and the worker starts over with a fresh evaluator and an empty inbox. A dead process is restarted by Ray (``max_restarts``) and comes
 back empty; the driver re-runs what it had given it.
 """
@@ -19,6 +20,7 @@ import queue
 import threading
 import time
 import traceback
+from typing import NamedTuple
 
 import ray
 
@@ -26,6 +28,11 @@ from objnav_jax.errors import UserError
 from objnav_jax.eval.records import error_text
 
 __all__ = ["EnvWorker", "make_env_worker"]
+
+
+class _FailedTry(NamedTuple):
+    episode: object  # objnav_jax.sim.Episode
+    message: str  # "Type: message"
 
 
 class EnvWorker:
@@ -52,7 +59,11 @@ class EnvWorker:
             from objnav_jax_workers.model_actor import RayModelClient
 
             models = RayModelClient(ray.get_actor(self._model_actor))
-        return BatchEvaluator(self._cfg, num_envs=self._cfg.ray.envs_per_worker, models=models)
+        return BatchEvaluator(self._cfg, num_envs=self._cfg.ray.envs_per_worker, models=models,
+                              on_failed_try=self._failed_try)
+
+    def _failed_try(self, episode, message: str) -> None:
+        self._outbox.put(_FailedTry(episode, message))
 
     def _feed(self):
         """Episodes from the inbox until it is empty (then the evaluator drains its slots)."""
@@ -84,7 +95,8 @@ class EnvWorker:
 
     def exchange(self, episodes: list, wait_s: float = 1.0) -> dict:
         """Add ``episodes`` to the inbox and return what finished, waiting up to ``wait_s`` for
-        at least one record: ``{"records": [...], "error": str | None, "fatal": bool}``. After
+        at least one record: ``{"records": [...], "failed": [(episode, message)], "error": str |
+        None, "fatal": bool}`` (``failed``: tries that failed, for the driver to retry). After
         an error the worker's unfinished episodes (including ``episodes``) are dropped and it
         starts over; ``fatal`` marks a UserError, which no retry can mend."""
         with self._lock:
@@ -92,31 +104,34 @@ class EnvWorker:
                 for ep in episodes:
                     self._inbox.put(ep)
                 self._wake.set()
-        records = self._drain(wait_s)
+        items = self._drain(wait_s)
         with self._lock:
             error, fatal = self._error, self._fatal
             if error is not None:
                 while not self._inbox.empty():
                     self._inbox.get_nowait()
-                records += self._drain(0.0)
+                items += self._drain(0.0)
                 self._evaluator.close()
                 self._evaluator = self._build()
                 self._error, self._fatal = None, False
-        return {"records": records, "error": error, "fatal": fatal}
+        records = [x for x in items if not isinstance(x, _FailedTry)]
+        failed = [(x.episode, x.message) for x in items if isinstance(x, _FailedTry)]
+        return {"records": records, "failed": failed, "error": error, "fatal": fatal}
 
-    def _drain(self, wait_s: float) -> list[dict]:
-        """Finished records; blocks up to ``wait_s`` for the first unless an error is pending."""
-        records: list[dict] = []
+    def _drain(self, wait_s: float) -> list:
+        """Finished records and failed tries; blocks up to ``wait_s`` for the first unless an
+        error is pending."""
+        items: list = []
         deadline = time.monotonic() + wait_s
         while True:
             timeout = deadline - time.monotonic()
-            block = not records and self._error is None and timeout > 0
+            block = not items and self._error is None and timeout > 0
             try:
                 item = self._outbox.get(timeout=timeout) if block else self._outbox.get_nowait()
             except queue.Empty:
-                return records
+                return items
             if item is not None:
-                records.append(item)
+                items.append(item)
 
     def info(self) -> dict:
         """Where this worker runs: ``{"index", "pid", "node_ip"}`` (a new pid after a restart)."""

@@ -9,15 +9,16 @@ line per episode as it ends), ``summary.json`` / ``summary.md``, ``config.yaml``
 Errors: an exception from the environment or the agent during a step fails the episodes of
 the slots it names (an exception attribute ``slots``), else every running episode of the batch;
 each such episode is retried on a fresh environment up to ``eval.max_episode_tries`` attempts
-in all, then recorded with ``failure_reason = "error: <Type>: <message>"``. A UserError (bad
-config, missing model) stops the run.
+in all, then recorded with ``failure_reason = "error: <Type>: <message>"``. One owner retries:
+this evaluator, or, when it is given ``on_failed_try`` (the Ray workers), whoever that hands
+each failed try to (the driver's ledger). A UserError (bad config, missing model) stops the run.
 """
 
 from __future__ import annotations
 
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -94,7 +95,8 @@ class BatchEvaluator:
     environment and the compiled agent are reused.
     """
 
-    def __init__(self, cfg: Config, num_envs: int | None = None, models=None):
+    def __init__(self, cfg: Config, num_envs: int | None = None, models=None,
+                 on_failed_try: Callable[[Episode, str], None] | None = None):
         self.cfg = cfg
         self.num_envs = int(num_envs or cfg.sim.num_envs)
         enable_compile_cache(cfg.eval.compile_cache)  # before the first kernel compiles
@@ -106,6 +108,9 @@ class BatchEvaluator:
         self._jit = None  # the JitRunner of agent.rollout=jit
         self.env_steps = 0  # slot-steps of episodes (actions taken), over all runs
         self.picture_hook = None  # callable(record, agent, slot, running) for the first episodes
+        # who retries: None -> this evaluator (eval.max_episode_tries); else each failed try is
+        # handed to it (episode, "Type: message") and not retried here (the Ray driver's ledger)
+        self.on_failed_try = on_failed_try
 
     # ------------------------------------------------------------------ parts
 
@@ -262,7 +267,9 @@ class BatchEvaluator:
             run = running[i]
             log = self._agent.release(i) if self._agent is not None else {}
             running[i] = None
-            if run.tries < self.cfg.eval.max_episode_tries:
+            if self.on_failed_try is not None:
+                self.on_failed_try(run.episode, error_text(err))
+            elif run.tries < self.cfg.eval.max_episode_tries:
                 queue.append((run.episode, run.index, run.tries + 1))
             else:
                 yield self._record(run, log, error_text(err))
