@@ -132,7 +132,7 @@ class AgentConfig:
     value_distance_weight: float = _rng(0.0, 100.0, default=0.0)
     host_threads: int = _rng(1, 64, default=2)  # threads dispatching the per-slot map ops (speed only)
     # host: the per-step loop (every selector); jit: whole episodes in one compiled call
-    # (random / nearest, procedural, GT; a throughput mode, no pictures; docs/agent-eval.md)
+    # (random / nearest / oracle, procedural, GT; a throughput mode, no pictures; docs/agent-eval.md)
     rollout: Literal["host", "jit"] = "host"
 
 

@@ -1,6 +1,6 @@
 """Whole-episode jitted rollout (``agent.rollout: jit``): simulator and agent in one compiled call.
 
-For the selectors that need no model (``random``, ``nearest``) on the procedural simulator with
+For the selectors that need no model (``random``, ``nearest``, ``oracle``) on the procedural simulator with
 ground-truth semantics, :func:`rollout` runs a batch of episodes to their ends inside XLA: per
 slot a ``lax.while_loop`` of render -> ``kernels.perceive`` -> the rules of
 :mod:`~objnav_jax.agent.decide_jit` -> plan / frontier choice (``lax.cond``, crop size by
@@ -33,7 +33,9 @@ from objnav_jax.agent.state import AgentState, init_state
 from objnav_jax.maps import MapSpec, PlannerParams, pose_to_cell
 from objnav_jax.sim.procedural import dynamics
 from objnav_jax.sim.procedural.env import episode_pose
+from objnav_jax.agent.selectors.oracle import LOOKUP_RADIUS_M
 from objnav_jax.sim.procedural.render import RenderSpec, column_records, shade_pixels
+from objnav_jax.sim.procedural.scene_types import CELL_M, X_MIN, Z_MIN
 from objnav_jax.sim.types import ACTION_STOP
 
 __all__ = ["BLACKLIST_SLOTS", "EpisodeInputs", "RolloutResult", "RolloutSpec", "rollout"]
@@ -53,7 +55,7 @@ class RolloutSpec:
     render: RenderSpec
     dynamics: dynamics.DynamicsSpec
     max_steps: int
-    random_walk: bool  # agent.selector=random: random actions, no frontiers
+    selector: str  # random (random actions, no frontiers), nearest or oracle
     decay: float  # map.value_decay (unused without a value map; perceive takes it)
     blacklist_radius_cells: float
 
@@ -62,6 +64,7 @@ class EpisodeInputs(NamedTuple):
     """One batch of episodes: scene tables i32 [B, G*G] (render.pack_scene), blocked bool
     [B, G*G] (ground_truth.obstacles), start f32 [B, 3] (world x, z, yaw), target map channel
     i32 [B], salt u32 [B] (Random Walking's stream), active bool [B] (False: padding, no steps),
+    truth f32 [B, G, G] (oracle: the metric's geodesic field, metres; else [B, 1, 1], unused),
     seed u32 [] (agent.seed)."""
 
     tables: jax.Array
@@ -70,6 +73,7 @@ class EpisodeInputs(NamedTuple):
     channel: jax.Array
     salt: jax.Array
     active: jax.Array
+    truth: jax.Array
     seed: jax.Array
 
 
@@ -169,9 +173,29 @@ def _add(blacklist, n, goal, cond):
     return jnp.where(cond, blacklist.at[slot].set(goal), blacklist), n + cond.astype(jnp.int32)
 
 
-def _select(rs: RolloutSpec, c: _Carry, st: AgentState, p: dj.JitProgress, pose):
-    """BatchAgent._select for one slot with the nearest selector: (plan, progress, goal,
-    blacklist, its count, boxed in: the collision marks are to be cleared)."""
+def _to_goal_m(rs: RolloutSpec, truth: jax.Array, start: jax.Array, points: jax.Array) -> jax.Array:
+    """OracleSelector.to_goal_m on device: f32 [K] true geodesic metres from fine map points f32
+    [K, 2] to the goal, the least of ``truth`` within LOOKUP_RADIUS_M (inf: none near)."""
+    spec, r = rs.spec, max(1, round(LOOKUP_RADIUS_M / CELL_M))
+    px = (points[:, 1] - spec.cols // 2) * spec.resolution_m
+    py = (spec.rows // 2 - points[:, 0]) * spec.resolution_m
+    s, c = jnp.sin(start[2]), jnp.cos(start[2])
+    x, z = start[0] - px * s - py * c, start[1] - px * c + py * s
+    rows, cols = jnp.floor((z - Z_MIN) / CELL_M).astype(jnp.int32), jnp.floor((x - X_MIN) / CELL_M).astype(jnp.int32)
+    padded = jnp.pad(truth, 2 * r, constant_values=jnp.inf)  # row i - r of the window at padded i + r
+    g = truth.shape[0]
+
+    def window_min(i, j):
+        inside = (i >= -r) & (i < g + r) & (j >= -r) & (j < g + r)
+        start = (jnp.clip(i + r, 0, g + 2 * r - 1), jnp.clip(j + r, 0, g + 2 * r - 1))
+        return jnp.where(inside, lax.dynamic_slice(padded, start, (2 * r + 1, 2 * r + 1)).min(), jnp.inf)
+
+    return jax.vmap(window_min)(rows, cols)
+
+
+def _select(rs: RolloutSpec, c: _Carry, st: AgentState, p: dj.JitProgress, pose, truth, start):
+    """BatchAgent._select for one slot with the nearest or oracle selector: (plan, progress,
+    goal, blacklist, its count, boxed in: the collision marks are to be cleared)."""
     pts, valid, dist, _, _ = _frontier_info(rs, st, pose)
     valid = valid & (dist > rs.rules.goal_reached_m)
     listed = jnp.arange(BLACKLIST_SLOTS) < jnp.minimum(c.blacklist_n, BLACKLIST_SLOTS)
@@ -181,7 +205,11 @@ def _select(rs: RolloutSpec, c: _Carry, st: AgentState, p: dj.JitProgress, pose)
     allowed = jnp.where(cleared, valid, allowed)
     n = jnp.where(cleared, 0, c.blacklist_n)
     found = allowed.any()
-    goal = pts[jnp.argmin(jnp.where(allowed, dist, jnp.inf))]
+    cost = jnp.where(allowed, dist, jnp.inf)
+    if rs.selector == "oracle":
+        oracle = jnp.where(allowed, dist + _to_goal_m(rs, truth, start, pts), jnp.inf)
+        cost = jnp.where(jnp.isfinite(oracle).any(), oracle, cost)  # none near a reachable cell: nearest
+    goal = pts[jnp.argmin(cost)]
     boxed_in = ~found & ~jnp.isfinite(dist).any()
     plan = lax.cond(found, lambda: _plan(rs, st, pose, GOAL_POINT, goal), lambda: _Plan.of(st))
     p = dj.after_select(p, found, plan.here * rs.nav.planner.resolution_m)
@@ -191,7 +219,7 @@ def _select(rs: RolloutSpec, c: _Carry, st: AgentState, p: dj.JitProgress, pose)
 
 def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
     """One env-step of one slot: the observation of ``c.sim``, the agent's action, the move."""
-    tables, blocked, start, salt, seed = inp
+    tables, blocked, start, salt, truth, seed = inp
     res = rs.nav.planner.resolution_m
     pose = episode_pose(jax.tree.map(lambda a: a[None], c.sim), start[None])[0]
     # the renderer's two stages apart (as ProceduralEnv jits them): fused, XLA recomputes per pixel
@@ -211,7 +239,7 @@ def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
     plan, p = lax.cond(why != dj.NO_REASON, plan_target, lambda q: (_Plan.of(st), q), p)
     st = plan.into(st)
     goal, blacklist, n = c.frontier_goal, c.blacklist, c.blacklist_n
-    if not rs.random_walk:
+    if rs.selector != "random":
         explore = p.mode != dj.TARGET
         why = jnp.where(explore, dj.reselect_reason(p, here * res, goal_explored, rs.rules), dj.NO_REASON)
         give_up_goal = (why == dj.RESELECT_REASONS.index("stuck")) | (why == dj.RESELECT_REASONS.index("unreachable"))
@@ -227,13 +255,14 @@ def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
         c = c._replace(blacklist=blacklist, blacklist_n=n)
         plan, p, goal, blacklist, n, boxed_in = lax.cond(
             why != dj.NO_REASON,
-            lambda q: _select(rs, c, st, q, pose),
+            lambda q: _select(rs, c, st, q, pose, truth, start),
             lambda q: (_Plan.of(st), q, goal, blacklist, n, jnp.bool_(False)),
             p,
         )
         st = plan.into(st)._replace(blocked=st.blocked & ~boxed_in)
     action, here = kernels.act(rs.spec, rs.nav, st.field, st.field_origin, pose)
-    key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), salt), p.step) if rs.random_walk else None
+    walk = rs.selector == "random"
+    key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), salt), p.step) if walk else None
     p, action = dj.final_action(p, action, here * res, rs.rules, key)
     sim, hit = dynamics.step_agent(rs.dynamics, blocked, c.sim, action)
     t = c.t + 1
@@ -247,7 +276,7 @@ def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
 
 
 def _episode(rs: RolloutSpec, inp):
-    tables, blocked, start, channel, salt, active, seed = inp
+    tables, blocked, start, channel, salt, active, truth, seed = inp
     sim = dynamics.AgentState(start[0], start[1], start[2])
     T = rs.max_steps
     init = _Carry(
@@ -264,7 +293,7 @@ def _episode(rs: RolloutSpec, inp):
         action=jnp.zeros(T, jnp.int32),
         hits=jnp.zeros(T, jnp.bool_),
     )
-    step = partial(_step, rs, (tables, blocked, start, salt, seed))
+    step = partial(_step, rs, (tables, blocked, start, salt, truth, seed))
     out = lax.while_loop(lambda c: ~c.done, step, init)
     return out.xz, out.action, out.hits, out.t, out.prog.gave_up
 
@@ -274,5 +303,6 @@ def rollout(rs: RolloutSpec, episodes: EpisodeInputs) -> RolloutResult:
     """Run every episode of the batch to its end (STOP or ``rs.max_steps``), one slot after
     another; see the module docstring."""
     seed = jnp.broadcast_to(episodes.seed, episodes.salt.shape)
-    per_slot = (episodes.tables, episodes.blocked, episodes.start, episodes.channel, episodes.salt, episodes.active, seed)
+    per_slot = (episodes.tables, episodes.blocked, episodes.start, episodes.channel, episodes.salt, episodes.active,
+                episodes.truth, seed)
     return RolloutResult(*lax.map(partial(_episode, rs), per_slot))

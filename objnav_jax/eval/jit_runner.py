@@ -28,7 +28,7 @@ from objnav_jax.sim.types import Episode
 
 __all__ = ["JIT_SELECTORS", "JitRunner", "check_jit_config", "check_rollout", "rollout_spec"]
 
-JIT_SELECTORS = ("random", "nearest")  # selectors the jitted rollout runs (no model, no host state)
+JIT_SELECTORS = ("random", "nearest", "oracle")  # selectors the jitted rollout runs (no model, no host state)
 
 
 def check_rollout(cfg: Config) -> None:
@@ -63,7 +63,7 @@ def rollout_spec(cfg: Config):
         render=render_spec(cfg),
         dynamics=dynamics_spec(cfg),
         max_steps=cfg.sim.max_steps,
-        random_walk=cfg.agent.selector == "random",
+        selector=cfg.agent.selector,
         decay=cfg.map.value_decay,
         blacklist_radius_cells=BLACKLIST_RADIUS_M / spec.resolution_m,
     )
@@ -103,6 +103,8 @@ class JitRunner:
             channel=np.array([target_channel(r[0].object_category) for r in rows], np.int32),
             salt=np.array([episode_salt(r[0]) for r in rows], np.uint32),
             active=np.arange(self.chunk) < len(items),
+            truth=(np.stack([r[4].distance_field for r in rows]) if self.spec.selector == "oracle"
+                   else np.zeros((len(rows), 1, 1), np.float32)),
             seed=np.uint32(self.cfg.agent.seed),
         )
         return inputs

@@ -7,6 +7,8 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import pytest
+
 from objnav_jax.cli import main
 from objnav_jax.eval.results import read_records
 from objnav_jax.eval.runner import BatchEvaluator
@@ -16,10 +18,11 @@ from tests.agent.small import SMALL, small_config
 RUN = ("dataset.seed=23", "sim.max_steps=60", "dataset.max_episodes=4", "eval.num_pictures=0")
 
 
-def test_jit_eval_writes_the_run_and_matches_the_host_loop(tmp_path):
+@pytest.mark.parametrize("selector", ["nearest", "oracle"])
+def test_jit_eval_writes_the_run_and_matches_the_host_loop(tmp_path, selector):
     out = tmp_path / "run"
-    args = ["eval", "--config", "configs/selectors/frontier_nearest.yaml", "--out", str(out)]
-    for s in SMALL + list(RUN) + ["agent.rollout=jit"]:
+    args = ["eval", "--config", "configs/procedural.yaml", "--out", str(out)]
+    for s in SMALL + list(RUN) + ["agent.rollout=jit", f"agent.selector={selector}"]:
         args += ["--set", s]
     assert main(args) == 0
     jit = {r["episode_id"]: r for r in read_records(out / "episodes.jsonl")}
@@ -27,7 +30,7 @@ def test_jit_eval_writes_the_run_and_matches_the_host_loop(tmp_path):
     assert summary["episodes"] == 4 and summary["env_steps"] == sum(r["num_steps"] for r in jit.values())
     assert (out / "report.html").exists()
 
-    cfg = small_config("nearest", *RUN)
+    cfg = small_config(selector, *RUN)
     evaluator = BatchEvaluator(cfg)
     try:
         host = {r["episode_id"]: r for r in evaluator.run(load_episodes(cfg))}
