@@ -39,6 +39,7 @@ class CaptionScores:
     def update(self, tick: int, rgb: np.ndarray, semantic: np.ndarray) -> np.ndarray:
         """Add this step's frames (u8 [B, H, W, 3], i32 [B, H, W]); start the captions when
         ``tick`` (the agent's step count) is due; f32 [B] scores."""
+        rgb, semantic = np.asarray(rgb), np.asarray(semantic)  # device images: one copy each
         if self._job is not None:
             job, owners = self._job
             self._job = None

@@ -29,7 +29,16 @@ from objnav_jax.maps import (
     update_value,
 )
 
-__all__ = ["GOAL_EXPLORED_CELLS", "FrontierParams", "act", "clear_collisions", "frontier_info", "perceive", "plan"]
+__all__ = [
+    "GOAL_EXPLORED_CELLS",
+    "FrontierParams",
+    "act",
+    "clear_collisions",
+    "frontier_info",
+    "perceive",
+    "plan",
+    "unstack",
+]
 
 GOAL_EXPLORED_CELLS = 5  # a frontier goal is explored when this square around it is
 
@@ -73,6 +82,13 @@ def perceive(spec, nav, planner, value_mode, st: AgentState, depth, sem, pose, c
     here = field_at(nav, st.field, st.field_origin, pose_to_cell(spec, pose))
     st = st._replace(maps=maps, blocked=blocked, explored_box=box, target_seen=seen)
     return st, (seen, goal_explored, here)
+
+
+@jax.jit
+def unstack(batch: jax.Array) -> tuple[jax.Array, ...]:
+    """[B, ...] -> B arrays [...]: one slot's slices for the per-slot kernels, in one call (a
+    device array indexed per slot would dispatch B slicing ops)."""
+    return tuple(batch)
 
 
 @partial(jax.jit, donate_argnums=0)

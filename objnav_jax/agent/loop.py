@@ -188,19 +188,18 @@ class BatchAgent:
 
     # ------------------------------------------------------------------ one step
 
-    def _semantics(self, obs: Observation) -> np.ndarray:
+    def _semantics(self, obs: Observation):
+        """i32 [B, H, W] labels, on the device when the observation's images are."""
         mode = self.cfg.detection.mode
         if mode == "gt":
-            return np.asarray(obs.semantic, np.int32)
+            return obs.semantic
         if mode == "noisy":
             steps = np.array([s.progress.step if s else 0 for s in self.slots], np.int32)
             salts = np.array([s.salt if s else 0 for s in self.slots], np.uint32)
-            return np.asarray(
-                noisy_labels(
-                    self.noise, np.uint32(self.cfg.agent.seed), steps, obs.semantic, obs.instance, obs.depth, salts
-                )
+            return noisy_labels(
+                self.noise, np.uint32(self.cfg.agent.seed), steps, obs.semantic, obs.instance, obs.depth, salts
             )
-        return np.asarray(self.detector(obs.rgb), np.int32)
+        return np.asarray(self.detector(np.asarray(obs.rgb)), np.int32)
 
     def _crop(self, slot: int, pose: np.ndarray, goal: tuple[float, float] | None) -> tuple[int, np.ndarray]:
         """(size, coarse origin i32 [2]) of a crop holding the explored box, agent and goal."""
@@ -295,10 +294,11 @@ class BatchAgent:
         sem = self._semantics(obs)
         scores = self.scores.update(self._tick, obs.rgb, sem) if self.scores else np.zeros(self.num_envs, np.float32)
         decay = np.float32(self.cfg.map.value_decay)
+        depths, sems = kernels.unstack(obs.depth), kernels.unstack(jnp.asarray(sem, jnp.int32))  # one call each
 
         def perceive(i):
             self.states[i], out = kernels.perceive(
-                self.spec, self.nav, self.planner, self.value_mode, self.states[i], obs.depth[i], sem[i], pose[i],
+                self.spec, self.nav, self.planner, self.value_mode, self.states[i], depths[i], sems[i], pose[i],
                 collided[i], scores[i], decay,
             )
             return out

@@ -80,7 +80,9 @@ class Episode:
 
 
 class Observation(NamedTuple):
-    """A batch of observations, host numpy arrays (B environments).
+    """A batch of observations (B environments): host numpy arrays, or device ``jax.Array`` for
+    the images of a backend that renders on the device (procedural: they stay there for the
+    agent's kernels; ``np.asarray`` brings them to the host). ``pose`` is always host numpy.
 
     rgb       uint8   [B, H, W, 3]
     depth     float32 [B, H, W]   z-depth in metres, clipped to [min_depth_m, max_depth_m]; 0: no reading

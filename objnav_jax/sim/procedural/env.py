@@ -113,8 +113,9 @@ def _pixels_batch(rspec: RenderSpec, records: Records) -> Views:
 
 
 def _observation(views: Views, pose: jax.Array) -> Observation:
-    return Observation(np.asarray(views.rgb), np.asarray(views.depth), np.asarray(views.semantic),
-                       np.asarray(views.instance), np.asarray(pose))
+    """The images stay on the device (the agent's kernels read them there); the pose comes to
+    the host (the agent's crops and the records need it)."""
+    return Observation(views.rgb, views.depth, views.semantic, views.instance, np.asarray(pose))
 
 
 class ProceduralEnv:
