@@ -6,7 +6,9 @@ Runs ``--steps`` env-steps of the built-in benchmark (batch ``--num-envs``, 160 
 ``agent.host_threads=1``, each kernel call and simulator step waited for and timed (so the
 total is a little above an unprofiled run's), after a warm-up that compiles every shape.
 Prints, per part, the ms per env-step and its share; "host rules and glue" is the rest of
-``BatchAgent.act`` (decisions, selector, host copies).
+``BatchAgent.act`` (decisions, selector, host copies). Then the jitted rollout's fixed stages
+on one slot (render and step, perceive, act, as ms per env-step on one core), whose rest in a
+real rollout is planning and frontier search.
 """
 
 from __future__ import annotations
@@ -31,6 +33,66 @@ from objnav_jax.sim import load_episodes
 
 CONFIGS = {"nearest": "configs/selectors/frontier_nearest.yaml", "random": "configs/selectors/random_walk.yaml"}
 TIMED_KERNELS = ("perceive", "frontier_info", "plan", "act")
+
+
+def jit_stage_costs(cfg, episode, steps: int = 200) -> dict[str, float]:
+    """ms per env-step of the jitted rollout's fixed stages on one slot (a fori_loop of random
+    actions): render; + perceive; + act. Planning and frontiers are the rest of a real rollout."""
+    import jax.numpy as jnp
+    import numpy as np
+    from jax import lax
+
+    from objnav_jax.agent.state import init_state
+    from objnav_jax.eval.jit_runner import JitRunner
+    from objnav_jax.sim.procedural import dynamics
+    from objnav_jax.sim.procedural.env import episode_pose
+    from objnav_jax.sim.procedural.render import column_records, shade_pixels
+
+    runner = JitRunner(cfg, 2)
+    rs = runner.spec
+    tables, blocked, start, _ = runner.env.episode_arrays(episode)
+    actions = jnp.asarray(np.random.default_rng(0).integers(1, 4, steps), jnp.int32)
+
+    def program(stages: int):
+        @jax.jit
+        def run(tables, blocked, start):
+            def body(t, c):
+                sim, st, acc = c
+                pose = episode_pose(jax.tree.map(lambda a: a[None], sim), start[None])[0]
+                views = shade_pixels(rs.render, lax.optimization_barrier(column_records(rs.render, tables, sim.x, sim.z, sim.yaw)))
+                acc = acc + views.depth[0, 0]
+                if stages >= 2:
+                    st, (_, _, here) = kernels.perceive(rs.spec, rs.nav, rs.planner, None, st, views.depth, views.semantic,
+                                                        pose, jnp.bool_(False), jnp.float32(0.0), jnp.float32(rs.decay))
+                    acc = acc + here
+                if stages >= 3:
+                    action, here = kernels.act(rs.spec, rs.nav, st.field, st.field_origin, pose)
+                    acc = acc + here + action
+                sim, _ = dynamics.step_agent(rs.dynamics, blocked, sim, actions[t])
+                return sim, st, acc
+
+            sim = dynamics.AgentState(start[0], start[1], start[2])
+            st = init_state(rs.spec, rs.nav, jnp.int32(5))
+            _, st, acc = lax.fori_loop(0, steps, body, (sim, st, jnp.float32(0.0)))
+            return acc + st.maps.grid[1].sum() + st.blocked.sum()  # keep the state alive
+
+        return run
+
+    out, before = {}, 0.0
+    for stages, name in ((1, "render + step"), (2, "kernels.perceive"), (3, "kernels.act")):
+        run = program(stages)
+        run(tables, blocked, start).block_until_ready()
+        best = min(_timed(lambda: run(tables, blocked, start).block_until_ready()) for _ in range(3))
+        out[name] = round(1000 * best / steps - before, 3)
+        before += out[name]
+    runner.close()
+    return out
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -84,8 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     parts["runner (records, metrics)"] = wall - spent["agent act (total)"] - spent["simulator step"]
     rows = [{"part": k, "ms_per_env_step": round(1000 * v / n, 3), "share": round(v / wall, 3),
              "calls_per_env_step": round(calls.get(k.removeprefix("kernels."), 0) / n, 3)} for k, v in parts.items()]
+    jit = jit_stage_costs(cfg, episodes[0])
+    print(json.dumps({"jit_rollout_ms_per_env_step_one_slot": jit}))
     result = {"selector": args.selector, "num_envs": args.num_envs, "env_steps": n, "wall_s": round(wall, 2),
-              "env_steps_per_s": round(n / wall, 1), "load_average_1m": os.getloadavg()[0], "rows": rows}
+              "env_steps_per_s": round(n / wall, 1), "load_average_1m": os.getloadavg()[0], "rows": rows,
+              "jit_rollout_ms_per_env_step_one_slot": jit}
     for row in rows:
         print(json.dumps(row))
     print(json.dumps({k: v for k, v in result.items() if k != "rows"}))

@@ -172,8 +172,9 @@ class BatchAgent:
         timed runs do not compile (benchmarks call this outside their timed region)."""
         sp = self.spec
         st = init_state(sp, self.nav, jnp.int32(CATEGORY_OFFSET))
-        depth = np.full((sp.height, sp.width), sp.max_depth_m, np.float32)
-        sem = np.zeros((sp.height, sp.width), np.int32)
+        # device slices, as act passes them (a numpy input is another entry of jit's cache)
+        (depth,), (sem,) = kernels.unstack(jnp.full((1, sp.height, sp.width), sp.max_depth_m, jnp.float32)), \
+            kernels.unstack(jnp.zeros((1, sp.height, sp.width), jnp.int32))
         pose = np.zeros(3, np.float32)
         st, _ = kernels.perceive(
             sp, self.nav, self.planner, self.value_mode, st, depth, sem, pose, np.bool_(False), np.float32(0.0),

@@ -221,30 +221,48 @@ class BatchEvaluator:
             yield record
 
     def _fill(self, env, agent, running, queue, free) -> Iterator[dict]:
-        """Reset free slots with queued episodes; an episode whose reset raises is recorded."""
+        """Reset free slots with queued episodes; an episode whose reset raises a UserError (a bad
+        episode) is recorded; any other exception fails a try of each episode not yet running
+        (none is lost) and propagates (the caller fails the running ones)."""
         slots, eps = [], []
         for slot in free:
             if not queue:
                 break
             slots.append(slot)
             eps.append(queue.popleft())
+        settled: list = []  # items recorded or started
+        try:
+            yield from self._reset(env, agent, running, slots, eps, settled)
+        except UserError:
+            raise
+        except Exception as err:
+            for item in eps:
+                if not any(item is done for done in settled):
+                    yield from self._failed_try(queue, item, err)
+            raise
+
+    def _reset(self, env, agent, running, slots, eps, settled: list) -> Iterator[dict]:
         try:
             env.reset_slots(slots, [e for e, _, _ in eps])
         except UserError as err:
             # a bad episode (missing scene, start outside): retry the others one by one
             if len(slots) == 1:
+                settled.append(eps[0])
                 yield self._error_record(eps[0], err)
                 return
             for slot, item in zip(slots, eps):
                 try:
                     env.reset_slots([slot], [item[0]])
                 except UserError as err1:
+                    settled.append(item)
                     yield self._error_record(item, err1)
                     continue
                 self._start(env, agent, running, slot, item)
+                settled.append(item)
             return
         for slot, item in zip(slots, eps):
             self._start(env, agent, running, slot, item)
+            settled.append(item)
 
     def _start(self, env, agent, running, slot, item) -> None:
         ep, index, tries = item
@@ -255,6 +273,17 @@ class BatchEvaluator:
         run.start_pose = np.asarray(env.observe().pose[slot]).tolist()
         agent.reset_slots([slot], [ep])
         running[slot] = run
+
+    def _failed_try(self, queue, item, err: BaseException, record=None) -> Iterator[dict]:
+        """Try ``item`` (episode, index, tries) failed with ``err``: hand it to on_failed_try, queue
+        its next try, or yield its error record (``record()``, else one at its start)."""
+        ep, index, tries = item
+        if self.on_failed_try is not None:
+            self.on_failed_try(ep, error_text(err))
+        elif tries < self.cfg.eval.max_episode_tries:
+            queue.append((ep, index, tries + 1))
+        else:
+            yield record() if record is not None else self._error_record(item, err)
 
     def _error_record(self, item, err: BaseException) -> dict:
         ep, _, tries = item
@@ -267,12 +296,8 @@ class BatchEvaluator:
             run = running[i]
             log = self._agent.release(i) if self._agent is not None else {}
             running[i] = None
-            if self.on_failed_try is not None:
-                self.on_failed_try(run.episode, error_text(err))
-            elif run.tries < self.cfg.eval.max_episode_tries:
-                queue.append((run.episode, run.index, run.tries + 1))
-            else:
-                yield self._record(run, log, error_text(err))
+            yield from self._failed_try(queue, (run.episode, run.index, run.tries), err, lambda: self._record(
+                run, log, error_text(err)))
         # the environment may be inconsistent now: the other episodes restart on a fresh one
         for i, run in enumerate(running):
             if run is not None:

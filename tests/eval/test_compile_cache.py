@@ -39,7 +39,7 @@ def test_second_run_reuses_every_compiled_program(tmp_path):
     assert len(first) >= 4  # the kernels of one step (perceive, frontiers, plan, act) at least
     _run(str(cache), tmp_path)
     assert sorted(p.name for p in cache.iterdir()) == first  # nothing compiled anew
-    assert not (tmp_path / "xdg").exists()  # an explicit folder: nothing in the default one
+    assert not (tmp_path / "xdg" / "objnav-jax" / "jax").exists()  # an explicit folder: nothing in the default one
 
 
 def test_settings():

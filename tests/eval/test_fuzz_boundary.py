@@ -199,7 +199,7 @@ def _corrupting_env(kinds: list[str], seed: int):
     rng = np.random.default_rng(seed)
 
     def corrupt(obs):
-        depth, semantic, pose = obs.depth.copy(), obs.semantic.copy(), obs.pose.copy()
+        depth, semantic, pose = np.array(obs.depth), np.array(obs.semantic), np.array(obs.pose)  # host copies
         mask = rng.random(depth.shape) < 0.2
         for kind in kinds:
             if kind == "nan_depth":

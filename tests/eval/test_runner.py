@@ -92,3 +92,31 @@ def test_ctrl_c_leaves_valid_file_and_resume_completes_it(monkeypatch, tmp_path)
                       "distance_to_goal", "geodesic_distance", "num_steps", "path_length", "stop_called",
                       "collisions", "failure_reason", "vlm_calls", "vlm_fallbacks", "wall_s", "trajectory",
                       "distance_to_goal_trace"}
+
+
+def test_an_exception_while_slots_start_loses_no_episode(monkeypatch):
+    """observe() raising while new episodes start (after their reset, before they run): each of
+    them fails one try and runs again; none is dropped, none is recorded twice."""
+
+    class FlakyStartEnv(ProceduralEnv):
+        resets = 0
+
+        def reset_slots(self, slots, episodes):
+            super().reset_slots(slots, episodes)
+            FlakyStartEnv.resets += 1
+            self.flaky = FlakyStartEnv.resets == 2  # the second fill breaks once
+
+        def observe(self):
+            if getattr(self, "flaky", False):
+                self.flaky = False
+                raise RuntimeError("renderer lost while starting episodes")
+            return super().observe()
+
+    cfg = small_config("nearest", *RUN, "eval.max_episode_tries=2")
+    episodes = load_episodes(cfg)[:4]
+    monkeypatch.setattr(runner, "make_env", lambda c, n=None: FlakyStartEnv(c, n or c.sim.num_envs))
+    records = list(BatchEvaluator(cfg, num_envs=2).run(episodes))
+    keys = [episode_key(r) for r in records]
+    assert sorted(keys) == sorted(episode_key(e) for e in episodes) and len(set(keys)) == 4
+    assert max(r["tries"] for r in records) == 2
+    assert not any((r["failure_reason"] or "").startswith("error") for r in records)
