@@ -40,6 +40,7 @@ CONFIGS = {
     "nearest": "configs/selectors/frontier_nearest.yaml",
     "value": "configs/selectors/value.yaml",
     "lm": "configs/selectors/lm.yaml",
+    "oracle": "configs/selectors/oracle.yaml",
 }
 
 
