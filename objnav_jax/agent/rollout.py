@@ -187,8 +187,8 @@ def _to_goal_m(rs: RolloutSpec, truth: jax.Array, start: jax.Array, points: jax.
 
     def window_min(i, j):
         inside = (i >= -r) & (i < g + r) & (j >= -r) & (j < g + r)
-        start = (jnp.clip(i + r, 0, g + 2 * r - 1), jnp.clip(j + r, 0, g + 2 * r - 1))
-        return jnp.where(inside, lax.dynamic_slice(padded, start, (2 * r + 1, 2 * r + 1)).min(), jnp.inf)
+        corner = (jnp.clip(i + r, 0, g + 2 * r - 1), jnp.clip(j + r, 0, g + 2 * r - 1))
+        return jnp.where(inside, lax.dynamic_slice(padded, corner, (2 * r + 1, 2 * r + 1)).min(), jnp.inf)
 
     return jax.vmap(window_min)(rows, cols)
 
