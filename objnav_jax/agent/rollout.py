@@ -159,12 +159,10 @@ def _plan(rs: RolloutSpec, st: AgentState, pose, kind: int, goal: jax.Array | No
 def _frontier_info(rs: RolloutSpec, st: AgentState, pose):
     agent = pose_to_cell(rs.spec, pose)
     idx, lo, hi = _crop_index(rs.nav, _crop_points(st, agent, None))
-    branches = [
-        partial(lambda size: kernels.frontier_info(rs.spec, rs.nav, rs.frontier, size, st,
-                                                   _origin(rs.nav, lo, hi, size), pose), size)
-        for size in rs.nav.sizes
-    ]
-    return lax.switch(idx, branches)
+    def branch(size):
+        return kernels.frontier_info(rs.spec, rs.nav, rs.frontier, size, st, _origin(rs.nav, lo, hi, size), pose)
+
+    return lax.switch(idx, [partial(branch, size) for size in rs.nav.sizes])
 
 
 def _add(blacklist, n, goal, cond):

@@ -70,7 +70,7 @@ def rollout_spec(cfg: Config):
 
 
 class JitRunner:
-    """Runs episodes as jitted rollouts on ``num_envs`` slots; ``env_steps`` counts actions."""
+    """Runs episodes as jitted rollouts on ``num_envs`` slots."""
 
     def __init__(self, cfg: Config, num_envs: int):
         from objnav_jax.sim.procedural.env import ProceduralEnv
@@ -81,7 +81,6 @@ class JitRunner:
         self.chunk = max(1, num_envs // self.threads)
         self.spec = rollout_spec(cfg)
         self.env = ProceduralEnv(cfg, 1)  # its scene and ground-truth caches (episode_arrays)
-        self.env_steps = 0
 
     def warm_up(self, episode: Episode) -> None:
         """Compile the rollout (a chunk of ``episode`` with every slot inactive: no steps), so that
@@ -141,7 +140,6 @@ class JitRunner:
         for t in range(n):
             d_obj = gt.object_distance(objects, float(xz[t + 1, 0]), float(xz[t + 1, 1])) if t == n - 1 else math.inf
             metrics.update(positions[t + 1], float(d_goal[t + 1]), d_obj, int(out.action[k, t]))
-        self.env_steps += n
         return episode_record(self.cfg, ep, metrics, log={"gave_up": bool(out.gave_up[k])}, tries=1, wall_s=wall_s,
                               trajectory=positions.tolist(), collisions=int(out.collided[k, :n].sum()))
 

@@ -214,10 +214,8 @@ class BatchEvaluator:
 
         if self._jit is None:
             self._jit = JitRunner(self.cfg, self.num_envs)
-        before = self._jit.env_steps
         for record in self._jit.run(episodes):
-            self.env_steps += self._jit.env_steps - before
-            before = self._jit.env_steps
+            self.env_steps += record["num_steps"]
             yield record
 
     def _fill(self, env, agent, running, queue, free) -> Iterator[dict]:

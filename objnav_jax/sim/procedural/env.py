@@ -137,7 +137,7 @@ class ProceduralEnv:
         self._start = np.zeros((self._b, 3), np.float32)  # world x, z, yaw at the episode start
         self._active = np.zeros((self._b,), bool)
         self._truth: list[SlotTruth | None] = [None] * self._b
-        self._scenes: OrderedDict[str, tuple[Scene, np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        self._scenes: OrderedDict[str, tuple[Scene, np.ndarray, np.ndarray]] = OrderedDict()
         self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self._field_cache = FieldCache(cache_dir(cfg.sim.ground_truth_cache, "ground_truth"))
         self._obs: Observation | None = None
@@ -155,8 +155,7 @@ class ProceduralEnv:
     def _scene(self, scene_id: str):
         if scene_id not in self._scenes:
             scene = load_scene(procedural_scene_file(scene_id, self._cfg))
-            trav = gt.traversible(scene, self._cfg.sim.agent_radius_m)
-            self._scenes[scene_id] = (scene, pack_scene(scene), gt.obstacles(scene).reshape(-1), trav)
+            self._scenes[scene_id] = (scene, pack_scene(scene), gt.obstacles(scene).reshape(-1))
             if len(self._scenes) > _CACHE_SIZE:
                 self._scenes.popitem(last=False)
         self._scenes.move_to_end(scene_id)
@@ -198,7 +197,7 @@ class ProceduralEnv:
         """What a slot needs to run ``ep``: scene tables i32 [G*G] (render.pack_scene), blocked
         bool [G*G] (ground_truth.obstacles), start f32 [3] (world x, z, yaw) and the ground
         truth; EpisodeError for a start outside the scene or a goal object not in it."""
-        scene, tables, blocked, _ = self._scene(ep.scene_id)
+        scene, tables, blocked = self._scene(ep.scene_id)
         sx, sz = float(ep.start_position[0]), float(ep.start_position[2])
         row, col = world_to_cell(sx, sz)
         if not (0 <= row < GRID_CELLS and 0 <= col < GRID_CELLS):
