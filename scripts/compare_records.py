@@ -6,7 +6,8 @@ records did not change".
 
 Each variant (selector x driver x detection) runs the 12 episodes of tests/agent/test_behaviour_floor.py
 (full-size map, 500 steps, habitat's success rule). A record is kept as the SHA-256 of its JSON
-without ``wall_s`` (the only field that may differ between runs), trajectories and distance
+without ``wall_s`` (the only field that may differ between runs) and the measurements added
+since the digests were pinned (``NOT_DIGESTED``: failure_cause, detection), trajectories and distance
 traces included, beside a few fields to read a difference by. ``--full FILE`` also writes the
 whole records (several MB; not for committing). ``vlm`` runs the tiny random-weight LLaVA of
 scripts/make_tiny_vlm.py, whose nonsense replies exercise the fallbacks.
@@ -40,6 +41,9 @@ VARIANTS = {  # name -> overrides
     "nearest-jit": ["agent.selector=nearest", "agent.rollout=jit"],
     "oracle-jit": ["agent.selector=oracle", "agent.rollout=jit"],
 }
+# fields added after results/records_floor.json was written (issue 25): measured beside the
+# behaviour, not part of it, so the digest leaves them out and the pinned digests still hold
+NOT_DIGESTED = ("wall_s", "failure_cause", "detection")
 SHOWN = ("success", "spl", "num_steps", "collisions", "failure_reason", "vlm_calls")
 
 
@@ -69,7 +73,7 @@ def run_variant(name: str, overrides: list[str], vlm_dir: str) -> list[dict]:
 
 
 def digest(record: dict) -> dict:
-    kept = {k: v for k, v in record.items() if k != "wall_s"}
+    kept = {k: v for k, v in record.items() if k not in NOT_DIGESTED}
     text = json.dumps(kept, sort_keys=True, default=float)
     return {"sha256": hashlib.sha256(text.encode()).hexdigest(), **{k: record.get(k) for k in SHOWN}}
 

@@ -4,7 +4,8 @@ frontiers -> frontier choice -> geodesic field -> action, for B environment slot
 Per step (``BatchAgent.act``):
 
 1. semantics for all slots: the simulator's labels, noisy labels (one jit, vmap over B) or a
-   detector;
+   detector, and their quality against the ground truth (``detection_quality.frame_stats``,
+   one jit over B; K ints per slot come to the host);
 2. value scores (``CaptionScores``, for the selectors that read the value map): every
    ``agent.caption_frames`` steps all slots are captioned from their last frames and scored
    cos_sim(T_image, T_target) on a model thread;
@@ -33,11 +34,13 @@ import numpy as np
 from objnav_jax.agent import kernels
 from objnav_jax.agent.caption_scores import CaptionScores
 from objnav_jax.agent.detection import Detector, NoiseParams, noisy_labels, resolve_detector
+from objnav_jax.agent.detection_quality import DetectionTally, frame_stats
 from objnav_jax.agent.params import episode_salt, our_category, step_params, target_channel
 from objnav_jax.agent.scoring import TextScorer
 from objnav_jax.agent.selectors import Choice, FrontierInfo, MapCrop, SelectRequest, make_selector, selector_info
 from objnav_jax.agent.selectors.oracle import OracleInputs
 from objnav_jax.agent.step import SlotCarry, device_step, init_carry, post_select, pre_select
+from objnav_jax.categories import category_id
 from objnav_jax.config import Config
 from objnav_jax.maps import CATEGORY_OFFSET
 from objnav_jax.sim.types import ACTION_MOVE_FORWARD, ACTION_STOP, ACTION_TURN_LEFT, ACTION_TURN_RIGHT, Episode, Observation
@@ -67,6 +70,7 @@ class _Episode:
     vlm_fallbacks: int = 0
     vlm_reasons: Counter = field(default_factory=Counter)
     vlm_log: list = field(default_factory=list)
+    tally: DetectionTally = field(default_factory=DetectionTally)  # detection vs the ground truth
 
 
 class BatchAgent:
@@ -165,6 +169,7 @@ class BatchAgent:
             "goals": s.goals,
             "frontiers": frontiers,
             "gave_up": gave_up,
+            "detection": s.tally.result(),
         }
 
     @staticmethod
@@ -250,6 +255,8 @@ class BatchAgent:
         pose = np.asarray(obs.pose, np.float32)
         collided = np.asarray(collided, bool)
         sem = self._semantics(obs)
+        goal = np.array([category_id(s.category) if s else 0 for s in self.slots], np.int32)
+        quality = frame_stats(goal, obs.semantic, obs.instance, sem)  # dispatched; read at the end
         scores = self.scores.update(self._tick, obs.rgb, sem) if self.scores else np.zeros(self.num_envs, np.float32)
         depths, sems = kernels.unstack(obs.depth), kernels.unstack(jnp.asarray(sem, jnp.int32))  # one call each
         active = [i for i, c in enumerate(self.carries) if c is not None]
@@ -290,5 +297,8 @@ class BatchAgent:
             if not np.isnan(chosen[0]):
                 s.goals.append(chosen.tolist())
             s.steps += 1
+        quality = jax.device_get(quality)
+        for i in results:
+            self.slots[i].tally.add(*(a[i] for a in quality))
         self._tick += 1
         return actions

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from objnav_jax.config import Config
+from objnav_jax.eval.failure_causes import failure_cause
 from objnav_jax.eval.metrics import EpisodeMetrics
 from objnav_jax.sim.episodes import is_multi_floor
 from objnav_jax.sim.types import Episode
@@ -35,11 +36,15 @@ def episode_record(cfg: Config, ep: Episode, metrics: EpisodeMetrics, *, log: di
                    trajectory: list, collisions: int, error: str | None = None) -> dict:
     """The record of one episode try: its measures (habitat-lab's metrics), the agent's ``log``
     (model calls, give-up) and, for an episode that failed with an exception, ``error``
-    (``Type: message``; success and SPL are then 0)."""
+    (``Type: message``; success and SPL are then 0). ``log["detection"]``: the detection
+    figures (agent/detection_quality.py), from which, with the measures, ``failure_cause``."""
     e = cfg.eval
     r = metrics.result(e.success_rule, e.success_distance_m, e.paper_success_distance_m)
     success = bool(r["success"]) and error is None
     reason = f"error: {error}"[:500] if error else failure_reason(success, bool(r["stop_called"]), bool(log.get("gave_up")))
+    detection = log.get("detection")
+    cause = failure_cause(success, bool(r["stop_called"]), r["distance_to_object"], detection,
+                          e.paper_success_distance_m, gave_up=bool(log.get("gave_up")), error=error is not None)
     return {
         "episode_id": ep.episode_id,
         "scene_id": ep.scene_id,
@@ -57,6 +62,8 @@ def episode_record(cfg: Config, ep: Episode, metrics: EpisodeMetrics, *, log: di
         "stop_called": bool(r["stop_called"]),
         "collisions": collisions,
         "failure_reason": reason,
+        "failure_cause": cause,  # eval/failure_causes.py (not in scripts/compare_records.py's digest)
+        "detection": detection,  # agent/detection_quality.py (nor this)
         "vlm_calls": int(log.get("vlm_calls", 0)),
         "vlm_fallbacks": int(log.get("vlm_fallbacks", 0)),
         "vlm_fallback_reasons": log.get("vlm_fallback_reasons", {}),

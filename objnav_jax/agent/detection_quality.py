@@ -1,0 +1,132 @@
+"""Detection quality against the simulator's ground truth, per episode, in every detection mode.
+
+The observation already carries the ground truth (``semantic`` and ``instance`` i32 [B, H, W]);
+the labels are what the agent's map fuses (``gt``: the ground truth itself, ``noisy``,
+``detector``). Per step, :func:`frame_stats` (one jitted call over the batch, O(K * pixels) on
+the arrays already on the device) finds each slot's goal-category instances in the frame and
+how many of their pixels carry the goal label; only K ints per slot come to the host, where a
+:class:`DetectionTally` per episode gathers them.
+
+Definitions (docs/agent-eval.md, "Detection quality"):
+
+* an instance of the goal category is **in view** in a frame when at least
+  ``MIN_VIEW_PIXELS`` of its ground-truth pixels are in the frame (at most
+  ``MAX_VIEW_INSTANCES`` per frame: the ones with the largest ids, the rest are not counted);
+* it is **labelled** in that frame when at least one of those pixels carries the goal
+  category in the labels (an offset that moves every label off the object is a miss there);
+* per episode: ``goal_instances_in_view`` (distinct instances in view in some frame),
+  ``goal_instances_labelled`` (those of them labelled in some frame where they were in view),
+  ``goal_label_frames`` (frames with at least one goal-labelled pixel) and
+  ``false_positive_frames`` (those of them whose ground truth has no goal-category pixel).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+__all__ = ["MAX_VIEW_INSTANCES", "MIN_VIEW_PIXELS", "DetectionTally", "FrameStats", "frame_stats", "pool"]
+
+MIN_VIEW_PIXELS = 20  # ground-truth pixels of an instance in one frame for it to be "in view"
+MAX_VIEW_INSTANCES = 16  # goal instances measured per frame (K)
+
+
+class FrameStats(NamedTuple):
+    """Per slot of one step (K = MAX_VIEW_INSTANCES): ids i32 [B, K] goal-category instance ids
+    in the frame (0: none), pixels i32 [B, K] their ground-truth pixels, labelled i32 [B, K] of
+    those the goal label, label_frame bool [B] (some pixel is labelled the goal category),
+    truth_frame bool [B] (some ground-truth pixel is of the goal category)."""
+
+    ids: jax.Array
+    pixels: jax.Array
+    labelled: jax.Array
+    label_frame: jax.Array
+    truth_frame: jax.Array
+
+
+def _one(k: int, goal, semantic, instance, labels):
+    goal_px = (semantic == goal) & (instance > 0)
+    rest = jnp.where(goal_px, instance, 0).ravel()
+    hit = (labels == goal).ravel()
+
+    def take(rest, _):
+        top = rest.max()
+        mine = (rest == top) & (top > 0)
+        return jnp.where(mine, 0, rest), (top, mine.sum(), (mine & hit).sum())
+
+    _, (ids, pixels, labelled) = lax.scan(take, rest, None, length=k)
+    return ids, pixels.astype(jnp.int32), labelled.astype(jnp.int32), hit.any(), goal_px.any()
+
+
+@partial(jax.jit, static_argnums=0)
+def _batch(k, goal, semantic, instance, labels):
+    return FrameStats(*jax.vmap(partial(_one, k))(goal, semantic, instance, labels))
+
+
+def frame_stats(goal, semantic, instance, labels, k: int = MAX_VIEW_INSTANCES) -> FrameStats:
+    """goal i32 [B] (objnav_jax.categories id of each slot's goal; 0: no episode), semantic /
+    instance / labels i32 [B, H, W] (ground truth and the agent's labels) -> FrameStats."""
+    as_i32 = lambda a: jnp.asarray(a, jnp.int32)
+    return _batch(k, as_i32(goal), as_i32(semantic), as_i32(instance), as_i32(labels))
+
+
+class DetectionTally:
+    """One episode's detection figures, gathered on the host from its slot's FrameStats rows."""
+
+    def __init__(self, min_pixels: int = MIN_VIEW_PIXELS):
+        self.min_pixels = int(min_pixels)
+        self.in_view: set[int] = set()
+        self.labelled: set[int] = set()
+        self.frames = 0
+        self.label_frames = 0
+        self.false_positive_frames = 0
+
+    def add(self, ids, pixels, labelled, label_frame, truth_frame) -> None:
+        """One frame: ids / pixels / labelled int [K], label_frame / truth_frame bool (one
+        slot's row of FrameStats, host values)."""
+        ids, pixels, labelled = np.asarray(ids), np.asarray(pixels), np.asarray(labelled)
+        seen = (ids > 0) & (pixels >= self.min_pixels)
+        self.in_view.update(int(i) for i in ids[seen])
+        self.labelled.update(int(i) for i in ids[seen & (labelled > 0)])
+        self.frames += 1
+        self.label_frames += bool(label_frame)
+        self.false_positive_frames += bool(label_frame) and not bool(truth_frame)
+
+    def result(self) -> dict:
+        """The record's ``detection`` block (counts; the rate is None without a goal-label frame)."""
+        return {
+            "goal_instances_in_view": len(self.in_view),
+            "goal_instances_labelled": len(self.labelled),
+            "frames": self.frames,
+            "goal_label_frames": self.label_frames,
+            "false_positive_frames": self.false_positive_frames,
+            "frame_false_positive_rate": (self.false_positive_frames / self.label_frames
+                                          if self.label_frames else None),
+            "min_view_pixels": self.min_pixels,
+        }
+
+
+def pool(blocks: list[dict]) -> dict:
+    """summary.json's ``detection`` block from the records' blocks (those without one are
+    skipped): instance_recall = sum labelled / sum in view (pooled over instances of all
+    episodes), frame_false_positive_rate = sum false-positive frames / sum goal-label frames
+    (pooled over frames); None when the denominator is 0."""
+    blocks = [b for b in blocks if b]
+    n_view = sum(int(b["goal_instances_in_view"]) for b in blocks)
+    n_lab = sum(int(b["goal_instances_labelled"]) for b in blocks)
+    n_frames = sum(int(b["goal_label_frames"]) for b in blocks)
+    n_fp = sum(int(b["false_positive_frames"]) for b in blocks)
+    return {
+        "episodes": len(blocks),
+        "goal_instances_in_view": n_view,
+        "goal_instances_labelled": n_lab,
+        "instance_recall": n_lab / n_view if n_view else None,
+        "goal_label_frames": n_frames,
+        "false_positive_frames": n_fp,
+        "frame_false_positive_rate": n_fp / n_frames if n_frames else None,
+    }
