@@ -5,7 +5,8 @@ the labels are what the agent's map fuses (``gt``: the ground truth itself, ``no
 ``detector``). Per step, :func:`frame_stats` (one jitted call over the batch, O(K * pixels) on
 the arrays already on the device) finds each slot's goal-category instances in the frame and
 how many of their pixels carry the goal label; only K ints per slot come to the host, where a
-:class:`DetectionTally` per episode gathers them.
+:class:`DetectionTally` per episode gathers them (the record's ``detection`` block;
+``eval.failure_causes.pool_detection`` pools the blocks for summary.json).
 
 Definitions (docs/agent-eval.md, "Detection quality"):
 
@@ -30,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-__all__ = ["MAX_VIEW_INSTANCES", "MIN_VIEW_PIXELS", "DetectionTally", "FrameStats", "frame_stats", "pool"]
+__all__ = ["MAX_VIEW_INSTANCES", "MIN_VIEW_PIXELS", "DetectionTally", "FrameStats", "frame_stats"]
 
 MIN_VIEW_PIXELS = 20  # ground-truth pixels of an instance in one frame for it to be "in view"
 MAX_VIEW_INSTANCES = 16  # goal instances measured per frame (K)
@@ -109,24 +110,3 @@ class DetectionTally:
                                           if self.label_frames else None),
             "min_view_pixels": self.min_pixels,
         }
-
-
-def pool(blocks: list[dict]) -> dict:
-    """summary.json's ``detection`` block from the records' blocks (those without one are
-    skipped): instance_recall = sum labelled / sum in view (pooled over instances of all
-    episodes), frame_false_positive_rate = sum false-positive frames / sum goal-label frames
-    (pooled over frames); None when the denominator is 0."""
-    blocks = [b for b in blocks if b]
-    n_view = sum(int(b["goal_instances_in_view"]) for b in blocks)
-    n_lab = sum(int(b["goal_instances_labelled"]) for b in blocks)
-    n_frames = sum(int(b["goal_label_frames"]) for b in blocks)
-    n_fp = sum(int(b["false_positive_frames"]) for b in blocks)
-    return {
-        "episodes": len(blocks),
-        "goal_instances_in_view": n_view,
-        "goal_instances_labelled": n_lab,
-        "instance_recall": n_lab / n_view if n_view else None,
-        "goal_label_frames": n_frames,
-        "false_positive_frames": n_fp,
-        "frame_false_positive_rate": n_fp / n_frames if n_frames else None,
-    }

@@ -1,5 +1,6 @@
 """Why a failed episode failed, as the paper's section VI analyses it, and the start-distance
-difficulty bands the report crosses the causes with.
+difficulty bands the report crosses the causes with; and :func:`pool_detection`, the run's
+detection figures (summary.json's ``detection``). Pure Python: the summary and the report read it.
 
 :func:`failure_cause` reads per-episode facts the record already holds (stop_called, the final
 distance to the goal object's surface, the ``detection`` block of
@@ -24,7 +25,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 
-__all__ = ["BANDS", "CAUSES", "OFFSET_MARGIN_M", "band_of", "cause_table", "failure_cause"]
+__all__ = ["BANDS", "CAUSES", "OFFSET_MARGIN_M", "band_of", "cause_table", "failure_cause", "pool_detection"]
 
 CAUSES = ("wrong_detection", "missed_detection", "detection_offset", "never_seen", "not_reached", "error",
           "unknown")
@@ -81,4 +82,25 @@ def cause_table(records: list[dict]) -> dict:
         "counts": {c: counts[c] for c in CAUSES if counts[c]},
         "by_band": {b: {c: by_band.get(b, Counter())[c] for c in CAUSES if counts[c]} for b in order},
         "band_episodes": {b: band_n[b] for b in order},
+    }
+
+
+def pool_detection(blocks: list[dict]) -> dict:
+    """summary.json's ``detection`` block from the records' blocks (those without one are
+    skipped): instance_recall = sum labelled / sum in view (pooled over instances of all
+    episodes), frame_false_positive_rate = sum false-positive frames / sum goal-label frames
+    (pooled over frames); None when the denominator is 0."""
+    blocks = [b for b in blocks if b]
+    n_view = sum(int(b["goal_instances_in_view"]) for b in blocks)
+    n_lab = sum(int(b["goal_instances_labelled"]) for b in blocks)
+    n_frames = sum(int(b["goal_label_frames"]) for b in blocks)
+    n_fp = sum(int(b["false_positive_frames"]) for b in blocks)
+    return {
+        "episodes": len(blocks),
+        "goal_instances_in_view": n_view,
+        "goal_instances_labelled": n_lab,
+        "instance_recall": n_lab / n_view if n_view else None,
+        "goal_label_frames": n_frames,
+        "false_positive_frames": n_fp,
+        "frame_false_positive_rate": n_fp / n_frames if n_frames else None,
     }

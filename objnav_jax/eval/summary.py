@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from objnav_jax.config import Config, config_to_dict
+from objnav_jax.eval.failure_causes import cause_table, pool_detection
 from objnav_jax.eval.results import finite_or_null
 
 __all__ = ["SUMMARY_JSON", "SUMMARY_MD", "failure_key", "finish_run", "summarize", "summary_markdown", "write_summary"]
@@ -64,6 +65,10 @@ def summarize(
         per_cat[r["object_category"]].append(r)
     summary["per_category"] = {c: _rates(rs) for c, rs in sorted(per_cat.items())}
     summary["failure_reasons"] = dict(sorted(Counter(failure_key(r["failure_reason"]) for r in records).items()))
+    # detection against the ground truth (pooled: instances over all episodes, frames over all
+    # episodes) and the failed episodes' causes by start-distance band (eval/failure_causes.py)
+    summary["detection"] = pool_detection([r.get("detection") for r in records])
+    summary["failure_causes"] = cause_table(records)
     # the paper's method is single-floor: report its setting apart from episodes across floors
     multi = [r for r in records if r.get("multi_floor")]
     summary["multi_floor_episodes"] = len(multi)
@@ -124,9 +129,29 @@ def summary_markdown(summary: dict) -> str:
         )
     lines += ["", "| outcome | episodes |", "| --- | ---: |"]
     lines += [f"| {k} | {v} |" for k, v in summary["failure_reasons"].items()]
+    lines += _detection_lines(summary)
     if summary.get("vlm_calls"):
         lines += ["", f"VLM calls: {summary['vlm_calls']}, fallbacks: {summary['vlm_fallbacks']}"]
     return "\n".join(lines) + "\n"
+
+
+def _detection_lines(summary: dict) -> list[str]:
+    """Markdown of the detection block and of the failure causes x start-distance bands."""
+    det, causes = summary.get("detection") or {}, summary.get("failure_causes") or {}
+    lines = []
+    if det.get("episodes"):
+        lines += ["", "| detection vs ground truth | value |", "| --- | ---: |",
+                  f"| goal instances in view | {det['goal_instances_in_view']} |",
+                  f"| instance recall | {_fmt(det['instance_recall'])} |",
+                  f"| goal-label frames | {det['goal_label_frames']} |",
+                  f"| frame false-positive rate | {_fmt(det['frame_false_positive_rate'])} |"]
+    if causes.get("counts"):
+        bands = list(causes["by_band"])
+        lines += ["", "| failure cause | " + " | ".join(f"{b} ({causes['band_episodes'][b]} ep.)" for b in bands)
+                  + " | all |", "| --- |" + " ---: |" * (len(bands) + 1)]
+        for cause, n in causes["counts"].items():
+            lines.append(f"| {cause} | " + " | ".join(str(causes["by_band"][b][cause]) for b in bands) + f" | {n} |")
+    return lines
 
 
 def write_summary(out_dir: str | Path, summary: dict) -> None:

@@ -8,6 +8,7 @@ from html import escape
 
 import numpy as np
 
+from objnav_jax.eval.failure_causes import cause_table, pool_detection
 from objnav_jax.eval.results import episode_key
 from objnav_jax.eval.summary import failure_key
 from objnav_jax.report import plots
@@ -46,7 +47,7 @@ def episode_rows(run: Run) -> list[dict]:
             "dtg": _num(r["distance_to_goal"]), "geo": _num(r["geodesic_distance"]), "steps": r["num_steps"],
             "path": _num(r["path_length"]),
             "coll": r.get("collisions"), "fail": "" if r["success"] else failure_key(r["failure_reason"]),
-            "reason": r["failure_reason"] or "",
+            "reason": r["failure_reason"] or "", "cause": r.get("failure_cause") or "",
             "trace": bool(r.get("distance_to_goal_trace")), "traj": _trajectory(r.get("trajectory")),
             "vlm": r.get("vlm_log") or [],
             "media": {ext: media_uri(path) for ext, path in run.media.get(key, {}).items()},
@@ -112,6 +113,29 @@ def _failures(run: Run) -> str:
     return f"<div class=plot>{plots.svg_text(plots.failure_chart(groups))}</div><p>Episodes: {links}</p>"
 
 
+def _causes(run: Run) -> str:
+    """The failed episodes' causes x start-distance bands (eval/failure_causes.py) and the
+    detection figures against the ground truth, from the records."""
+    t = cause_table(run.records)
+    det = pool_detection([r.get("detection") for r in run.records])
+    html = ""
+    if t["counts"]:
+        bands = list(t["by_band"])
+        heads = ["cause", *(f"{b} ({t['band_episodes'][b]} episodes)" for b in bands), "all"]
+        rows = ([escape(c), *(t["by_band"][b][c] for b in bands), n] for c, n in t["counts"].items())
+        html += table(heads, rows, cls="causes")
+        html += ("<p class=note>Bands of the start geodesic distance: easy &le; 6 m, medium 6&ndash;8 m, "
+                 "hard &gt; 8 m. Causes as in the paper's section VI (docs/agent-eval.md).</p>")
+    else:
+        html += "<p>No failure causes recorded.</p>"
+    if det["episodes"]:
+        html += (f"<p>Detection against the ground truth: instance recall {fmt(det['instance_recall'])} "
+                 f"({det['goal_instances_labelled']} of {det['goal_instances_in_view']} goal instances in view "
+                 f"labelled), frame false-positive rate {fmt(det['frame_false_positive_rate'])} "
+                 f"({det['false_positive_frames']} of {det['goal_label_frames']} goal-label frames).</p>")
+    return html
+
+
 def _img(fig, alt: str) -> str:
     return f"<img class=plot src='{plots.data_uri(plots.svg_text(fig))}' alt='{escape(alt)}'>"
 
@@ -151,6 +175,7 @@ def run_report(run: Run) -> str:
         _group_table(cats, "category"),
         "<h2 id=scenes>Per scene</h2>", details(f"{len(scenes)} scenes", _group_table(scenes, "scene")),
         "<h2 id=failures>Failure reasons</h2>", _failures(run),
+        "<h2 id=causes>Failure causes by difficulty</h2>", _causes(run),
         "<h2 id=plots>Plots</h2><div class=row>",
         _img(plots.spl_vs_path_length(recs), "SPL against shortest path length"),
         _img(plots.success_vs_steps(recs), "success against steps"), "</div>",
