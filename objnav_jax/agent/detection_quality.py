@@ -6,7 +6,9 @@ the labels are what the agent's map fuses (``gt``: the ground truth itself, ``no
 the arrays already on the device) finds each slot's goal-category instances in the frame and
 how many of their pixels carry the goal label; only K ints per slot come to the host, where a
 :class:`DetectionTally` per episode gathers them (the record's ``detection`` block;
-``eval.failure_causes.pool_detection`` pools the blocks for summary.json).
+``eval.failure_causes.pool_detection`` pools the blocks for summary.json). The jitted rollout
+(eval/rollout.py) keeps the same tally on the device (:func:`quality_update`, the same
+per-frame rule), so both drivers write the same block.
 
 Definitions (docs/agent-eval.md, "Detection quality"):
 
@@ -31,10 +33,22 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-__all__ = ["MAX_VIEW_INSTANCES", "MIN_VIEW_PIXELS", "DetectionTally", "FrameStats", "frame_stats"]
+__all__ = [
+    "MAX_VIEW_INSTANCES",
+    "MIN_VIEW_PIXELS",
+    "DetectionTally",
+    "FrameStats",
+    "QualityCounts",
+    "detection_block",
+    "frame_stats",
+    "quality_block",
+    "quality_start",
+    "quality_update",
+]
 
 MIN_VIEW_PIXELS = 20  # ground-truth pixels of an instance in one frame for it to be "in view"
 MAX_VIEW_INSTANCES = 16  # goal instances measured per frame (K)
+INSTANCE_ID_LIMIT = 1024  # the jitted rollout's instance ids (procedural scenes) are below this
 
 
 class FrameStats(NamedTuple):
@@ -76,6 +90,82 @@ def frame_stats(goal, semantic, instance, labels, k: int = MAX_VIEW_INSTANCES) -
     return _batch(k, as_i32(goal), as_i32(semantic), as_i32(instance), as_i32(labels))
 
 
+def detection_block(in_view: int, labelled: int, frames: int, label_frames: int, false_positive_frames: int,
+                    min_pixels: int) -> dict:
+    """The record's ``detection`` block (counts; the rate is None without a goal-label frame)."""
+    return {
+        "goal_instances_in_view": int(in_view),
+        "goal_instances_labelled": int(labelled),
+        "frames": int(frames),
+        "goal_label_frames": int(label_frames),
+        "false_positive_frames": int(false_positive_frames),
+        "frame_false_positive_rate": false_positive_frames / label_frames if label_frames else None,
+        "min_view_pixels": int(min_pixels),
+    }
+
+
+class QualityCounts(NamedTuple):
+    """The jitted rollout's per-episode tally, on the device (the host's DetectionTally as
+    arrays): in_view / labelled bool [INSTANCE_ID_LIMIT] (by instance id), frames,
+    label_frames, false_positive_frames i32 []."""
+
+    in_view: jax.Array
+    labelled: jax.Array
+    frames: jax.Array
+    label_frames: jax.Array
+    false_positive_frames: jax.Array
+
+
+def quality_start() -> QualityCounts:
+    """An episode's empty tally."""
+    none = jnp.zeros(INSTANCE_ID_LIMIT, jnp.bool_)
+    zero = jnp.int32(0)
+    return QualityCounts(none, none, zero, zero, zero)
+
+
+def quality_update(q: QualityCounts, goal, semantic, instance, labels, k: int = MAX_VIEW_INSTANCES,
+                   min_pixels: int = MIN_VIEW_PIXELS) -> QualityCounts:
+    """One frame of one slot, traceable (the jitted rollout): goal i32 [], semantic / instance /
+    labels i32 [H, W] -> the tally with the frame added, by the same rule as
+    ``DetectionTally.add(frame_stats(...))`` (instance ids must be below INSTANCE_ID_LIMIT).
+
+    Two scatter-adds by instance id (pixels, labelled pixels), only in a frame that shows the goal
+    category, replace frame_stats' K passes over the frame; the K largest ids present are kept,
+    as frame_stats keeps them."""
+    n = INSTANCE_ID_LIMIT
+    goal_px = ((semantic == goal) & (instance > 0)).ravel()
+    hit = (labels == goal).ravel()
+    label_frame, truth_frame = hit.any(), goal_px.any()
+
+    def count(q):
+        ids = jnp.where(goal_px, instance.ravel(), n)  # not a goal pixel: dropped
+        pixels = jnp.zeros(n, jnp.int32).at[ids].add(1, mode="drop")
+        labelled = jnp.zeros(n, jnp.int32).at[jnp.where(hit, ids, n)].add(1, mode="drop")
+        present = pixels > 0
+        from_top = jnp.cumsum(present[::-1].astype(jnp.int32))[::-1]  # present ids >= this one
+        seen = present & (from_top <= k) & (pixels >= min_pixels)
+        return q.in_view | seen, q.labelled | (seen & (labelled > 0))
+
+    # most frames show no goal pixel: the scatters run only where one is (a cond, not a select,
+    # outside vmap: the rollout's slots run one after another)
+    in_view, labelled = lax.cond(truth_frame, count, lambda q: (q.in_view, q.labelled), q)
+    return QualityCounts(
+        in_view,
+        labelled,
+        q.frames + 1,
+        q.label_frames + label_frame.astype(jnp.int32),
+        q.false_positive_frames + (label_frame & ~truth_frame).astype(jnp.int32),
+    )
+
+
+def quality_block(in_view, labelled, frames, label_frames, false_positive_frames,
+                  min_pixels: int = MIN_VIEW_PIXELS) -> dict:
+    """The ``detection`` block of one episode from its QualityCounts' host values (in_view and
+    labelled: the number of True ids)."""
+    return detection_block(int(np.sum(in_view)), int(np.sum(labelled)), int(frames), int(label_frames),
+                           int(false_positive_frames), min_pixels)
+
+
 class DetectionTally:
     """One episode's detection figures, gathered on the host from its slot's FrameStats rows."""
 
@@ -99,14 +189,6 @@ class DetectionTally:
         self.false_positive_frames += bool(label_frame) and not bool(truth_frame)
 
     def result(self) -> dict:
-        """The record's ``detection`` block (counts; the rate is None without a goal-label frame)."""
-        return {
-            "goal_instances_in_view": len(self.in_view),
-            "goal_instances_labelled": len(self.labelled),
-            "frames": self.frames,
-            "goal_label_frames": self.label_frames,
-            "false_positive_frames": self.false_positive_frames,
-            "frame_false_positive_rate": (self.false_positive_frames / self.label_frames
-                                          if self.label_frames else None),
-            "min_view_pixels": self.min_pixels,
-        }
+        """The record's ``detection`` block (detection_block)."""
+        return detection_block(len(self.in_view), len(self.labelled), self.frames, self.label_frames,
+                               self.false_positive_frames, self.min_pixels)

@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from typing import NamedTuple
 
+import jax
 import numpy as np
 
 from objnav_jax.config import Config
@@ -88,7 +89,8 @@ class JitRunner:
 
     def _inputs(self, rows):
         """EpisodeInputs of ``rows`` (item, tables, blocked, start, truth), padded to a chunk."""
-        from objnav_jax.agent.params import episode_salt, target_channel
+        from objnav_jax.agent.params import episode_salt, our_category, target_channel
+        from objnav_jax.categories import category_id
         from objnav_jax.eval.rollout import EpisodeInputs
 
         pad = self.chunk - len(rows)
@@ -99,6 +101,7 @@ class JitRunner:
             blocked=np.stack([r[2] for r in rows]),
             start=np.stack([r[3] for r in rows]),
             channel=np.array([target_channel(ep.object_category) for ep in eps], np.int32),
+            goal=np.array([category_id(our_category(ep.object_category)) for ep in eps], np.int32),
             salt=np.array([episode_salt(ep) for ep in eps], np.uint32),
             active=np.arange(self.chunk) < self.chunk - pad,
             truth=(np.stack([r[4].distance_field for r in rows]) if self.oracle
@@ -113,7 +116,7 @@ class JitRunner:
         t0 = time.perf_counter()
         try:
             out = rollout(self.spec, self._inputs(rows))
-            out = type(out)(*(np.asarray(a) for a in out))
+            out = jax.tree.map(np.asarray, out)
         except Exception as err:  # noqa: BLE001 - the chunk's tries fail, the run goes on
             out = err
         return rows, out, time.perf_counter() - t0
@@ -128,6 +131,7 @@ class JitRunner:
             yield Outcome(row[0], record=self._record(row[0], row[4], out, k, wall_s * steps[k] / steps.sum()))
 
     def _record(self, item, truth, out, k: int, wall_s: float) -> dict:
+        from objnav_jax.agent.detection_quality import quality_block
         from objnav_jax.eval.metrics import EpisodeMetrics
         from objnav_jax.eval.records import episode_record
         from objnav_jax.sim.procedural import ground_truth as gt
@@ -143,7 +147,9 @@ class JitRunner:
         for t in range(n):
             d_obj = gt.object_distance(objects, float(xz[t + 1, 0]), float(xz[t + 1, 1])) if t == n - 1 else math.inf
             metrics.update(positions[t + 1], float(d_goal[t + 1]), d_obj, int(out.action[k, t]))
-        return episode_record(self.cfg, ep, metrics, log={"gave_up": bool(out.gave_up[k])}, tries=tries,
+        detection = quality_block(*(a[k] for a in out.quality))
+        return episode_record(self.cfg, ep, metrics, log={"gave_up": bool(out.gave_up[k]), "detection": detection},
+                              tries=tries,
                               wall_s=wall_s, trajectory=positions.tolist(), collisions=int(out.collided[k, :n].sum()))
 
     def run(self, feed) -> Iterator[Outcome]:

@@ -7,7 +7,8 @@ view (sim/procedural/core.py) -> the agent's step (agent/step.py's ``device_step
 the host loop calls) -> the simulator's step, until STOP or ``max_steps``. The slots run one
 after another (``lax.map``): vmapping would turn every conditional plan into one computed on
 every step, and run every slot as long as the slowest. The host sees only what the records
-need: per step the position, the action and the collision flag.
+need: per step the position, the action and the collision flag, and per episode the detection
+tally against the ground truth (agent/detection_quality.py, the host loop's rule).
 
 It sits above the agent and the simulator: the one module that joins the two (the host loop
 joins them in eval/runner.py).
@@ -23,6 +24,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from objnav_jax.agent.detection_quality import QualityCounts, quality_start, quality_update
 from objnav_jax.agent.selectors.oracle import OracleInputs
 from objnav_jax.agent.step import SlotCarry, StepParams, device_step, init_carry
 from objnav_jax.sim.procedural import core
@@ -47,14 +49,16 @@ class RolloutSpec:
 class EpisodeInputs(NamedTuple):
     """One batch of episodes: scene tables i32 [B, G*G] (render.pack_scene), blocked bool
     [B, G*G] (ground_truth.obstacles), start f32 [B, 3] (world x, z, yaw), target map channel
-    i32 [B], salt u32 [B] (Random Walking's stream), active bool [B] (False: padding, no steps),
-    truth f32 [B, G, G] (the oracle: the metric's geodesic field, metres; else [B, 1, 1], unused),
-    seed u32 [] (agent.seed)."""
+    i32 [B], goal i32 [B] (its category id, objnav_jax.categories: the detection tally's), salt
+    u32 [B] (Random Walking's stream), active bool [B] (False: padding, no steps), truth f32
+    [B, G, G] (the oracle: the metric's geodesic field, metres; else [B, 1, 1], unused), seed
+    u32 [] (agent.seed)."""
 
     tables: jax.Array
     blocked: jax.Array
     start: jax.Array
     channel: jax.Array
+    goal: jax.Array
     salt: jax.Array
     active: jax.Array
     truth: jax.Array
@@ -63,13 +67,15 @@ class EpisodeInputs(NamedTuple):
 
 class RolloutResult(NamedTuple):
     """Per episode: xz f32 [B, T + 1, 2] world positions (index 0: the start), action i32 [B, T],
-    collided bool [B, T], steps i32 [B] (valid prefix of the above), gave_up bool [B]."""
+    collided bool [B, T], steps i32 [B] (valid prefix of the above), gave_up bool [B], quality:
+    the detection tally (QualityCounts, each field with a leading [B])."""
 
     xz: jax.Array
     action: jax.Array
     collided: jax.Array
     steps: jax.Array
     gave_up: jax.Array
+    quality: QualityCounts
 
 
 class _Carry(NamedTuple):
@@ -81,12 +87,14 @@ class _Carry(NamedTuple):
     xz: jax.Array
     action: jax.Array
     hits: jax.Array
+    quality: QualityCounts
 
 
 def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
     """One env-step of one slot: the view of ``c.sim``, the agent's action, the move."""
-    start, salt, truth, seed = inp
+    start, goal, salt, truth, seed = inp
     views, pose = core.observe(rs.sim, c.sim)
+    quality = quality_update(c.quality, goal, views.semantic, views.instance, views.semantic)  # labels: gt
     inputs = OracleInputs(truth, start) if rs.selector is not None and rs.selector.needs.ground_truth else None
     walk = None
     if not rs.step.explores:  # Random Walking: jax.random, keyed by (agent.seed, episode salt, step)
@@ -102,11 +110,12 @@ def _step(rs: RolloutSpec, inp, c: _Carry) -> _Carry:
         c.xz.at[t].set(jnp.stack([sim.agent.x, sim.agent.z])),
         c.action.at[c.t].set(action),
         c.hits.at[c.t].set(hit),
+        quality,
     )
 
 
 def _episode(rs: RolloutSpec, inp):
-    tables, blocked, start, channel, salt, active, truth, seed = inp
+    tables, blocked, start, channel, goal, salt, active, truth, seed = inp
     T = rs.max_steps
     init = _Carry(
         sim=core.start_state(tables, blocked, start),
@@ -117,9 +126,10 @@ def _episode(rs: RolloutSpec, inp):
         xz=jnp.zeros((T + 1, 2), jnp.float32).at[0].set(start[:2]),
         action=jnp.zeros(T, jnp.int32),
         hits=jnp.zeros(T, jnp.bool_),
+        quality=quality_start(),
     )
-    out = lax.while_loop(lambda c: ~c.done, partial(_step, rs, (start, salt, truth, seed)), init)
-    return out.xz, out.action, out.hits, out.t, out.agent.prog.gave_up
+    out = lax.while_loop(lambda c: ~c.done, partial(_step, rs, (start, goal, salt, truth, seed)), init)
+    return out.xz, out.action, out.hits, out.t, out.agent.prog.gave_up, out.quality
 
 
 @partial(jax.jit, static_argnums=0)
@@ -127,6 +137,6 @@ def rollout(rs: RolloutSpec, episodes: EpisodeInputs) -> RolloutResult:
     """Run every episode of the batch to its end (STOP or ``rs.max_steps``), one slot after
     another; see the module docstring."""
     seed = jnp.broadcast_to(episodes.seed, episodes.salt.shape)
-    per_slot = (episodes.tables, episodes.blocked, episodes.start, episodes.channel, episodes.salt, episodes.active,
-                episodes.truth, seed)
+    per_slot = (episodes.tables, episodes.blocked, episodes.start, episodes.channel, episodes.goal, episodes.salt,
+                episodes.active, episodes.truth, seed)
     return RolloutResult(*lax.map(partial(_episode, rs), per_slot))

@@ -8,7 +8,14 @@ import math
 import numpy as np
 
 from objnav_jax.agent.detection import NoiseParams, noisy_labels
-from objnav_jax.agent.detection_quality import MIN_VIEW_PIXELS, DetectionTally, frame_stats
+from objnav_jax.agent.detection_quality import (
+    MIN_VIEW_PIXELS,
+    DetectionTally,
+    frame_stats,
+    quality_block,
+    quality_start,
+    quality_update,
+)
 from objnav_jax.categories import category_id
 from objnav_jax.eval.failure_causes import pool_detection
 
@@ -121,3 +128,27 @@ def test_noisy_false_positives_show_in_frames_without_the_goal():
     blob = np.asarray(labels).reshape(50, -1).max(axis=1)  # the blob's category per frame
     fs = frame_stats(blob.astype(np.int32), sem, inst, labels)  # goal: the blob's category
     assert np.asarray(fs.label_frame).all() and not np.asarray(fs.truth_frame).any()
+
+
+def test_the_rollouts_device_tally_counts_as_the_host_tally():
+    """quality_update (the jitted rollout's) against DetectionTally (the host loop's) on random
+    frames of a few instances (and of more than K per frame), with random misses and spurious
+    labels."""
+    import jax
+
+    rng = np.random.default_rng(3)
+    update = jax.jit(quality_update)
+    # (instances, frame shape); the last: 30 goal instances of ~80 px in a frame, more than K
+    for trial, (n_instances, shape) in enumerate(((30, (24, 32)), (30, (24, 32)), (90, (96, 128)))):
+        host, device = DetectionTally(), quality_start()
+        for _ in range(12):
+            inst = rng.integers(0, n_instances, shape).astype(np.int32) * (rng.random(shape) < 0.6)
+            sem = np.where(inst > 0, np.where(inst % 3 == 0, BED, CHAIR), 0).astype(np.int32)
+            labels = np.where(rng.random(sem.shape) < 0.7, sem, 0)
+            labels = np.where(rng.random(sem.shape) < 0.002, BED, labels).astype(np.int32)
+            host.add(*(np.asarray(a)[0] for a in frame_stats(np.array([BED], np.int32), sem[None], inst[None],
+                                                               labels[None])))
+            device = update(device, np.int32(BED), sem, inst, labels)
+        got = quality_block(*jax.device_get(device))
+        assert got == host.result(), trial
+        assert got["goal_instances_in_view"] > 0

@@ -1,6 +1,6 @@
 """``agent.rollout=jit`` through the CLI: records, summary and report are written, a bad episode is
-one error record and the run goes on, and a chunk's rollouts give the host loop's records on the
-small map too (the full-size comparison is tests/agent/test_behaviour_floor.py)."""
+one error record and the run goes on, and a chunk's rollouts give the host loop's records
+(detection figures and failure causes included) on the small map too (the full-size comparison is tests/agent/test_behaviour_floor.py)."""
 
 from __future__ import annotations
 
@@ -36,8 +36,10 @@ def test_jit_eval_writes_the_run_and_matches_the_host_loop(tmp_path, selector):
         host = {r["episode_id"]: r for r in evaluator.run(load_episodes(cfg))}
     finally:
         evaluator.close()
-    for key in ("success", "spl", "num_steps", "trajectory", "failure_reason", "collisions"):
+    for key in ("success", "spl", "num_steps", "trajectory", "failure_reason", "collisions", "detection",
+                "failure_cause"):
         assert {k: r[key] for k, r in jit.items()} == {k: r[key] for k, r in host.items()}, key
+    assert any(r["detection"]["goal_instances_in_view"] > 0 for r in jit.values())  # the tally saw goals
 
 
 def test_a_bad_episode_is_one_error_record_and_the_rest_run(tmp_path):
