@@ -31,7 +31,7 @@ from objnav_jax.maps import (
 
 __all__ = [
     "GOAL_EXPLORED_CELLS",
-    "FrontierArrays",
+    "Candidates",
     "FrontierParams",
     "act",
     "clear_collisions",
@@ -54,10 +54,18 @@ class FrontierParams(NamedTuple):
     num_categories: int
 
 
-class FrontierArrays(NamedTuple):
-    """:func:`frontier_info` of one slot (K = max_frontiers): fine points f32 [K, 2], valid bool
-    [K] (a frontier with a finite path), geodesic metres from the agent f32 [K], value f32 [K],
-    nearby categories bool [K, num_categories], sizes i32 [K] (cells)."""
+class Candidates(NamedTuple):
+    """One slot's frontiers (K = agent.max_frontiers, fixed): :func:`frontier_info`'s, and a
+    reselecting slot's candidates (agent/step.py narrows ``valid`` to the allowed ones).
+
+    points  f32 [K, 2]  fine map (row, col), episode frame
+    valid   bool [K]    frontier_info: a frontier with a finite path; a candidate: also not
+                        reached at once and not near a given-up goal
+    dist_m  f32 [K]     geodesic metres from the agent on the planning grid (inf: unreachable)
+    value   f32 [K]     largest value-map score within the value radius of the point
+    near    bool [K, C] categories (objnav_jax.categories order) mapped near the point
+    sizes   i32 [K]     cells of the frontier (maps.frontiers: largest first)
+    """
 
     points: jax.Array
     valid: jax.Array
@@ -133,7 +141,7 @@ def plan(spec, nav, size, st: AgentState, origin, kind, goal, pose):
 
 @partial(jax.jit, static_argnums=(0, 1, 2, 3))
 def frontier_info(spec, nav, fp: FrontierParams, size, st: AgentState, origin, pose):
-    """Frontiers of one slot on the fine cells of a ``size`` crop (FrontierArrays)."""
+    """Frontiers of one slot on the fine cells of a ``size`` crop (Candidates)."""
     grid = st.maps.grid
     obstacle = (grid[OBSTACLE] > 0) | st.blocked
     explored = grid[EXPLORED] > 0
@@ -154,4 +162,4 @@ def frontier_info(spec, nav, fp: FrontierParams, size, st: AgentState, origin, p
 
     value = jax.vmap(lambda p: window(p, st.maps.value, fp.value_radius).max())(points)
     near = jax.vmap(lambda p: (window(p, grid, fp.near_radius) > 0).any(axis=(1, 2)))(points)
-    return FrontierArrays(points, fr.valid & jnp.isfinite(dist), dist, value, near, fr.sizes)
+    return Candidates(points, fr.valid & jnp.isfinite(dist), dist, value, near, fr.sizes)

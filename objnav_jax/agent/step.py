@@ -32,6 +32,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from objnav_jax.agent import kernels
+from objnav_jax.agent.kernels import Candidates
 from objnav_jax.agent import rules as R
 from objnav_jax.agent.navigation import GOAL_POINT, GOAL_TARGET, NavParams
 from objnav_jax.agent.state import AgentState, init_state
@@ -85,25 +86,6 @@ class SlotCarry(NamedTuple):
     blacklist_n: jax.Array
     last_points: jax.Array
     last_valid: jax.Array
-
-
-class Candidates(NamedTuple):
-    """A reselecting slot's frontiers (K = agent.max_frontiers, fixed).
-
-    points  f32 [K, 2]  fine map (row, col), episode frame
-    valid   bool [K]    a reachable frontier, not reached at once, not near a given-up goal
-    dist_m  f32 [K]     geodesic metres from the agent on the planning grid (inf: unreachable)
-    value   f32 [K]     largest value-map score within the value radius of the point
-    near    bool [K, C] categories (objnav_jax.categories order) mapped near the point
-    sizes   i32 [K]     cells of the frontier (maps.frontiers: largest first)
-    """
-
-    points: jax.Array
-    valid: jax.Array
-    dist_m: jax.Array
-    value: jax.Array
-    near: jax.Array
-    sizes: jax.Array
 
 
 def init_carry(params: StepParams, target_channel) -> SlotCarry:
@@ -182,7 +164,7 @@ def _plan(params: StepParams, st: AgentState, pose, kind: int, goal: jax.Array |
     return lax.switch(idx, [partial(branch, size) for size in params.nav.sizes])
 
 
-def _frontier_info(params: StepParams, st: AgentState, pose) -> kernels.FrontierArrays:
+def _frontier_info(params: StepParams, st: AgentState, pose) -> Candidates:
     agent = pose_to_cell(params.spec, pose)
     idx, lo, hi = _crop(params.nav, _crop_points(st, agent, None))
 
@@ -217,7 +199,7 @@ def _candidates(params: StepParams, st: AgentState, pose, blacklist, n) -> tuple
     f = _frontier_info(params, st, pose)
     allowed, n = allowed_candidates(f.points, f.valid, f.dist_m, blacklist, n, params.rules.goal_reached_m,
                                     params.blacklist_radius_cells)
-    return Candidates(f.points, allowed, f.dist_m, f.value, f.near, f.sizes), n
+    return f._replace(valid=allowed), n
 
 
 # ---------------------------------------------------------------------------------- the step
