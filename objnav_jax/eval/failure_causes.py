@@ -17,7 +17,7 @@ distance to the goal object's surface, the ``detection`` block of
 * ``not_reached``: no STOP, a goal instance was seen and labelled but not reached in time
   (planning or collisions; outside the paper's three detection causes);
 * ``error``: the episode failed with an exception;
-* ``unknown``: a failure without detection figures (a record of a driver that measures none).
+* ``unknown``: a failure without detection figures (a record written before they were measured).
 """
 
 from __future__ import annotations
