@@ -175,12 +175,26 @@ class AgentConfig:
 
 @dataclass(frozen=True)
 class DetectionConfig:
-    """Semantic source: ground truth from the simulator, noisy ground truth, or a detector."""
+    """Semantic source: ground truth from the simulator, noisy ground truth, or a detector model
+    served by the model server (docs/detection.md)."""
 
-    mode: Literal["gt", "noisy", "detector"] = "gt"
+    mode: Literal["gt", "noisy", "model"] = "gt"
     miss_rate: float = _rng(0.0, 1.0, default=0.0)  # noisy: P(an object instance is never seen)
     false_positive_rate: float = _rng(0.0, 1.0, default=0.0)  # noisy: P(a frame adds a wrong label)
     offset_m: float = _rng(0.0, 10.0, default=0.0)  # noisy: std of a per-instance position offset
+    # model: mask2former (closed-set COCO instance masks) or owlv2 (open-vocabulary boxes -> masks
+    # through the depth inside each box)
+    backend: Literal["mask2former", "owlv2"] = "mask2former"
+    model: str = _path("", "model")  # model: local folder or hub id in the local cache
+    threshold: float = _rng(0.0, 1.0, default=0.5)  # model: keep detections scoring above this
+    every_steps: int = _rng(1, 10000, default=1)  # model: detect on every k-th step of an episode (0, k, 2k..)
+    device: str = "cpu"  # model: torch device ("cuda:0")
+    dtype: Literal["float32", "float16", "bfloat16"] = "float32"
+    max_batch_size: int = _rng(1, 1024, default=8)  # model: frames per forward pass of the server
+    # owlv2: a box keeps the pixels whose depth lies within box_depth_band_m of the box's
+    # box_depth_percentile-th percentile depth (its near surface)
+    box_depth_percentile: float = _rng(0.0, 100.0, default=25.0)
+    box_depth_band_m: float = _rng(0.0, 100.0, default=0.5)
 
 
 @dataclass(frozen=True)
@@ -470,6 +484,8 @@ def _check_consistency(cfg: Config, where: str) -> None:
         raise ConfigError(f"{where}: map.obstacle_min_height_m must be below map.obstacle_max_height_m")
     if cfg.map.num_channels < 4 + 1:
         raise ConfigError(f"{where}: map.num_channels must leave room for categories")
+    if cfg.detection.mode == "model" and not cfg.detection.model:
+        raise ConfigError(f"{where}: detection.model is required with detection.mode=model")
     if cfg.vlm.backend == "transformers" and not cfg.vlm.model:
         raise ConfigError(f"{where}: vlm.model is required with vlm.backend=transformers")
     if cfg.vlm.backend == "openai" and not (cfg.vlm.base_url and cfg.vlm.api_model):

@@ -392,12 +392,12 @@ class _Driver:
 
 def _model_actor(cfg: Config) -> tuple[object, str | None]:
     """The shared model actor and its (unique) name, by which workers find it; (None, None) for
-    a selector that needs no model."""
+    a run that needs no model (``needs_model_server``: a model selector or detection.mode=model)."""
     from objnav_jax_workers.model_actor import create_model_actor
 
-    from objnav_jax.agent.selectors import selector_info
+    from objnav_jax.agent.detection import needs_model_server
 
-    if not selector_info(cfg.agent.selector).needs.models:
+    if not needs_model_server(cfg):
         return None, None
     name = f"objnav-model-{uuid.uuid4().hex[:12]}"
     return create_model_actor(cfg, name=name), name
@@ -407,9 +407,9 @@ def _warn_if_too_small(cfg: Config) -> None:
     """Actors that the cluster can't place wait forever: say so on stderr (an autoscaler may
     still add nodes)."""
     have = ray.cluster_resources()
-    from objnav_jax.agent.selectors import selector_info
+    from objnav_jax.agent.detection import needs_model_server
 
-    model_cpus = cfg.ray.model_actor_cpus if selector_info(cfg.agent.selector).needs.models else 0.0
+    model_cpus = cfg.ray.model_actor_cpus if needs_model_server(cfg) else 0.0
     cpus = cfg.ray.num_workers * cfg.ray.cpus_per_worker + model_cpus
     if have.get("CPU", 0.0) < cpus or have.get("GPU", 0.0) < cfg.vlm.num_gpus:
         print(

@@ -46,6 +46,9 @@ class ModelActor:
     async def select_frontier(self, *args: Any, **kwargs: Any) -> list[str | None]:
         return await self._run("select_frontier", *args, **kwargs)
 
+    async def detect(self, rgbs: list, depths: list | None) -> list:
+        return await self._run("detect", rgbs, depths)
+
     async def stats(self) -> dict:
         return self._server.stats()
 
@@ -101,6 +104,9 @@ class RayModelClient:
             None if targets is None else list(targets),
         )
         return ray.get(ref)
+
+    def detect(self, rgbs: Sequence[np.ndarray], depths: Sequence[np.ndarray] | None = None) -> list:
+        return ray.get(self._handle.detect.remote(list(rgbs), None if depths is None else list(depths)))
 
     def stats(self) -> dict:
         return ray.get(self._handle.stats.remote())

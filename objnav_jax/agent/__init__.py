@@ -2,12 +2,12 @@
 frontier selectors, semantic sources.
 
 ``step.pre_select`` / ``step.post_select`` / ``step.device_step`` are one slot's step on the
-device; ``BatchAgent(cfg, num_envs, models, detector, truth_grid)`` with ``reset_slots(slots,
+device; ``BatchAgent(cfg, num_envs, models, truth_grid)`` with ``reset_slots(slots,
 episodes)``, ``act(obs, collided) -> int32 [B]`` and ``release(slot) -> dict`` runs it for B
 slots from the host; see docs/agent-eval.md.
 """
 
-from objnav_jax.agent.detection import Detector, NoiseParams, noisy_labels, resolve_detector
+from objnav_jax.agent.detection import NoiseParams, detects_at, needs_model_server, noisy_labels
 from objnav_jax.agent.loop import BatchAgent
 from objnav_jax.agent.selectors import (
     Choice,
@@ -28,7 +28,6 @@ __all__ = [
     "BatchAgent",
     "Candidates",
     "Choice",
-    "Detector",
     "FrontierInfo",
     "LmSelector",
     "MapCrop",
@@ -37,13 +36,14 @@ __all__ = [
     "SelectRequest",
     "SlotCarry",
     "StepParams",
+    "detects_at",
     "device_step",
     "init_state",
     "make_selector",
+    "needs_model_server",
     "noisy_labels",
     "post_select",
     "pre_select",
-    "resolve_detector",
     "selector_info",
     "value_index",
 ]

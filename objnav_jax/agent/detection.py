@@ -1,4 +1,4 @@
-"""Semantic sources: the simulator's ground truth, noisy ground truth, or a detector backend.
+"""Semantic sources: the simulator's ground truth, noisy ground truth, or a detector model.
 
 ``gt`` passes the simulator's category image through (the paper's "with ground truth semantic").
 ``noisy`` reproduces the paper's detection failure modes (VI) on the ground truth, per
@@ -12,13 +12,13 @@ environment, deterministically from (agent.seed, episode salt, step):
   N(0, offset_m) metres, converted to pixels at each pixel's depth -> labels land beside the
   object.
 
-``detector`` calls a backend ``rgb u8 [B, H, W, 3] -> category ids i32 [B, H, W]`` (the hook);
-none ships offline, so it must be passed to the agent.
+``model`` asks the model server's ``detect`` (objnav_jax.models.detectors: Mask2Former or
+OWLv2 through transformers) every ``detection.every_steps``-th step of an episode; the agent
+(``BatchAgent._semantics``) batches the slots that detect into one call (docs/detection.md).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from functools import partial
 from typing import NamedTuple
 
@@ -27,11 +27,8 @@ import jax.numpy as jnp
 
 from objnav_jax.categories import GOAL_CATEGORIES, category_id
 from objnav_jax.config import Config, DetectionConfig
-from objnav_jax.errors import UserError
 
-__all__ = ["Detector", "NoiseParams", "noisy_labels", "resolve_detector"]
-
-Detector = Callable[["jnp.ndarray"], "jnp.ndarray"]  # rgb u8 [B, H, W, 3] -> i32 [B, H, W]
+__all__ = ["NoiseParams", "detects_at", "needs_model_server", "noisy_labels"]
 
 _GOAL_IDS = tuple(category_id(c) for c in GOAL_CATEGORIES)
 
@@ -122,14 +119,14 @@ def noisy_labels(
     return _noisy_batch(params.focal_px, rates, seed, step, semantic, instance, depth, salt)
 
 
-def resolve_detector(cfg: Config, detector: Detector | None) -> Detector | None:
-    """The detector for ``detection.mode=detector`` (None for the other modes); a UserError
-    when that mode is asked for without a backend."""
-    if cfg.detection.mode != "detector":
-        return None
-    if detector is None:
-        raise UserError(
-            "detection.mode=detector: no detector backend is bundled; pass one to the agent "
-            "(objnav_jax.agent.BatchAgent(..., detector=fn), fn: rgb u8 [B,H,W,3] -> ids i32 [B,H,W])"
-        )
-    return detector
+def needs_model_server(cfg: Config) -> bool:
+    """Whether a run of ``cfg`` needs the model server (``build_models``; the Ray model actor):
+    its selector calls models, or ``detection.mode=model``."""
+    from objnav_jax.agent.selectors import selector_info
+
+    return selector_info(cfg.agent.selector).needs.models or cfg.detection.mode == "model"
+
+
+def detects_at(step: int, every_steps: int) -> bool:
+    """Whether an episode's ``step``-th observation (0: the first) is sent to the detector."""
+    return step % every_steps == 0

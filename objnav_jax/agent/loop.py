@@ -4,7 +4,7 @@ frontiers -> frontier choice -> geodesic field -> action, for B environment slot
 Per step (``BatchAgent.act``):
 
 1. semantics for all slots: the simulator's labels, noisy labels (one jit, vmap over B) or a
-   detector, and their quality against the ground truth (``detection_quality.frame_stats``,
+   detector model (one batched ``models.detect`` call for the slots that detect this step), and their quality against the ground truth (``detection_quality.frame_stats``,
    one jit over B; K ints per slot come to the host);
 2. value scores (``CaptionScores``, for the selectors that read the value map): every
    ``agent.caption_frames`` steps all slots are captioned from their last frames and scored
@@ -33,7 +33,7 @@ import numpy as np
 
 from objnav_jax.agent import kernels
 from objnav_jax.agent.caption_scores import CaptionScores
-from objnav_jax.agent.detection import Detector, NoiseParams, noisy_labels, resolve_detector
+from objnav_jax.agent.detection import NoiseParams, detects_at, noisy_labels
 from objnav_jax.agent.detection_quality import DetectionTally, frame_stats
 from objnav_jax.agent.params import episode_salt, our_category, step_params, target_channel
 from objnav_jax.agent.scoring import TextScorer
@@ -77,13 +77,13 @@ class BatchAgent:
     """B slots' agent. ``reset_slots`` starts episodes, ``act(obs, collided)`` returns int32 [B]
     actions (STOP ends the episode; slots without an episode get STOP and are ignored).
 
-    models: the ModelClient (the value map and the lm / vlm selectors; ``nearest``, ``random``
-    and ``oracle`` run without one). detector: the ``detection.mode=detector`` backend.
+    models: the ModelClient (the value map, the lm / vlm selectors and ``detection.mode=model``;
+    ``nearest``, ``random`` and ``oracle`` with gt / noisy labels run without one).
     truth_grid: where the simulator's ground-truth fields lie (sim.types.TruthGrid), for the
     ``oracle`` selector, whose fields ``reset_slots`` takes.
     """
 
-    def __init__(self, cfg: Config, num_envs: int, models=None, detector: Detector | None = None, truth_grid=None):
+    def __init__(self, cfg: Config, num_envs: int, models=None, truth_grid=None):
         self.cfg = cfg
         self.num_envs = int(num_envs)
         self.info = selector_info(cfg.agent.selector)
@@ -92,6 +92,9 @@ class BatchAgent:
         needs = self.info.needs
         if needs.models and models is None:
             raise ValueError(f"agent.selector={self.info.name} needs a ModelClient (objnav_jax.models.build_models)")
+        if cfg.detection.mode == "model" and models is None:
+            raise ValueError("detection.mode=model needs a ModelClient (objnav_jax.models.build_models)")
+        self.models = models
         scorer, self.scores = None, None
         if models is not None:
             from objnav_jax.models.prompts import load_prompts
@@ -103,7 +106,6 @@ class BatchAgent:
         self.selector = make_selector(cfg, models, scorer, self.spec, truth_grid)
         self.on_device = self.info.on_device or not self.info.explores  # one compiled call per slot-step
         self.walks = not self.info.explores
-        self.detector = resolve_detector(cfg, detector)
         self.detection = cfg.detection.mode
         self.noise = NoiseParams.from_config(cfg.detection, self.spec.focal_px)
         self.seed = np.uint32(cfg.agent.seed)
@@ -214,7 +216,22 @@ class BatchAgent:
             steps = np.array([s.steps if s else 0 for s in self.slots], np.int32)
             salts = np.array([s.salt if s else 0 for s in self.slots], np.uint32)
             return noisy_labels(self.noise, self.seed, steps, obs.semantic, obs.instance, obs.depth, salts)
-        return np.asarray(self.detector(np.asarray(obs.rgb)), np.int32)
+        return self._detected(obs)
+
+    def _detected(self, obs: Observation) -> np.ndarray:
+        """detection.mode=model: i32 [B, H, W] labels; the slots at a detection step
+        (``detects_at``) go to the model server in one batched call, the others (and slots whose
+        reply timed out) get no labels this step (0: the map keeps what it fused before)."""
+        b, h, w = np.shape(obs.depth)
+        out = np.zeros((b, h, w), np.int32)
+        every = self.cfg.detection.every_steps
+        due = [i for i, s in enumerate(self.slots) if s is not None and detects_at(s.steps, every)]
+        if due:
+            rgb, depth = np.asarray(obs.rgb), np.asarray(obs.depth, np.float32)
+            for i, labels in zip(due, self.models.detect([rgb[i] for i in due], [depth[i] for i in due])):
+                if labels is not None:
+                    out[i] = labels
+        return out
 
     def _map_crop(self, slot: int, info: FrontierInfo) -> MapCrop:
         """The slot's maps around its explored box and valid candidates (plus a margin)."""

@@ -6,9 +6,9 @@ UserError (the CLI: exit 2, and the output folder is left as it was, or not crea
 * the episodes: the episode file (or the built-in dataset), and every scene the episodes name;
 * the selector's needs against the backend and the installed extras (a model selector needs
   torch and transformers; ``vlm`` needs a VLM backend; a privileged selector needs a simulator
-  with ground truth);
+  with ground truth); ``detection.mode=model`` needs torch and transformers too;
 * the files the config names (the prompts, the target descriptions, the scene dataset config,
-  a local model folder);
+  a local model folder: ``vlm.model``, ``detection.model``);
 * what the jitted rollout cannot run (``agent.rollout=jit``).
 
 It returns the episodes to run, so they are read once.
@@ -49,6 +49,8 @@ def _check_selector(cfg: Config) -> None:
     if needs.ground_truth and cfg.sim.backend != "procedural":
         raise UserError(f"agent.selector={info.label} needs the simulator's ground truth "
                         f"(sim.backend=procedural), not sim.backend={cfg.sim.backend!r}")
+    if cfg.detection.mode == "model":
+        require("models", "torch", "transformers", purpose="detection.mode=model")
 
 
 def _check_files(cfg: Config) -> None:
@@ -66,6 +68,14 @@ def _check_files(cfg: Config) -> None:
     model = cfg.vlm.model
     if cfg.vlm.backend == "transformers" and Path(model).is_absolute() and not Path(model).exists():
         raise UserError(f"vlm.model={model}: folder not found")
+    det = cfg.detection.model
+    if cfg.detection.mode == "model" and _looks_like_path(det) and not Path(det).exists():
+        raise UserError(f"detection.model={det}: folder not found")
+
+
+def _looks_like_path(name: str) -> bool:
+    """A model name meant as a folder (absolute, ./, ../, ~), not a hub id (owner/name)."""
+    return Path(name).is_absolute() or name.startswith((".", "~"))
 
 
 def preflight(cfg: Config) -> list[Episode]:

@@ -61,7 +61,8 @@ class _Running:
 class BatchEvaluator:
     """Runs episodes on ``num_envs`` slots (default ``cfg.sim.num_envs``) of ``cfg.sim.backend``.
 
-    ``models`` is the ModelClient; when None and the selector needs one, ``build_models(cfg)``
+    ``models`` is the ModelClient; when None and the run needs one (a model selector, or
+    ``detection.mode=model``: ``agent.detection.needs_model_server``), ``build_models(cfg)``
     is built on first use and closed by :meth:`close`. ``run`` may be called repeatedly; the
     environment and the compiled agent are reused.
     """
@@ -94,7 +95,9 @@ class BatchEvaluator:
 
     @property
     def models(self):
-        if self._models is None and self.info.needs.models:
+        from objnav_jax.agent.detection import needs_model_server
+
+        if self._models is None and needs_model_server(self.cfg):
             from objnav_jax.models import build_models
 
             self._models = build_models(self.cfg)

@@ -70,6 +70,12 @@ class ModelClient(Protocol):
         """
         ...
 
+    def detect(self, rgbs: Sequence[np.ndarray], depths: Sequence[np.ndarray] | None = None) -> list[np.ndarray | None]:
+        """Category ids i32 [H, W] (objnav_jax.categories, 0 = none) for each rgb uint8 [H, W, 3]
+        (``depths``: f32 [H, W] metres, same order; the open-vocabulary backend needs them);
+        None where no reply came in time (``detection.mode=model``)."""
+        ...
+
     def stats(self) -> dict:
         """``queue`` (requests waiting now) and, per call kind, calls, requests, batch sizes,
         queue wait, model time, timeouts and errors (JSON-ready, for summary.json)."""

@@ -32,9 +32,9 @@ from objnav_jax.models.prompts import (
     load_target_descriptions,
 )
 
-__all__ = ["KINDS", "ModelServer", "ModelTimeoutError", "build_models", "make_vlm"]
+__all__ = ["KINDS", "ModelServer", "ModelTimeoutError", "build_models", "make_detector", "make_vlm"]
 
-KINDS = ("embed", "caption", "describe_target", "select_frontier")
+KINDS = ("embed", "caption", "describe_target", "select_frontier", "detect")
 BatchFn = Callable[[list[Any]], Sequence[Any]]
 
 
@@ -90,7 +90,10 @@ class ModelServer:
       vlm: object with ``generate(list[VlmRequest]) -> list[str | None]`` and ``model_key``, or None.
       offline_targets: category -> T_target, used without a VLM (and where generation failed).
       cache_dir: where VLM-generated target descriptions are cached (None: in memory only).
-      max_batch_size / max_wait_ms: VLM and caption batching; ``embed_batch_size`` for embeddings.
+      detector: object with ``detect(list[(rgb, depth)]) -> list[i32 [H, W]]`` and ``counts``
+        (objnav_jax.models.detectors), or None (``detect`` then raises a UserError).
+      max_batch_size / max_wait_ms: VLM and caption batching; ``embed_batch_size`` for embeddings,
+        ``detect_batch_size`` for detection (the wait is shared).
       timeout_s: how long a call waits for its replies.
       embed_cache_size: embeddings kept by text (least recently used dropped): every client of
         the server (agents, Ray workers through the model actor) shares them, and a call whose
@@ -110,10 +113,13 @@ class ModelServer:
         embed_batch_size: int = 64,
         timeout_s: float = 120.0,
         embed_cache_size: int = 20_000,
+        detector: Any | None = None,
+        detect_batch_size: int = 8,
     ):
         self._embedder_factory = embedder
         self._captioner = captioner
         self._vlm = vlm
+        self._detector = detector
         self._offline_targets = offline_targets
         self._target_cache = (
             TargetDescriptionCache(cache_dir, vlm.model_key, offline_targets) if vlm is not None else None
@@ -122,12 +128,13 @@ class ModelServer:
         self._timeout_s = timeout_s
         self._embed_cache: collections.OrderedDict[str, np.ndarray] = collections.OrderedDict()
         self._embed_cache_size = int(embed_cache_size)
-        self._caps = {k: max_batch_size for k in KINDS} | {"embed": embed_batch_size}
+        self._caps = {k: max_batch_size for k in KINDS} | {"embed": embed_batch_size, "detect": detect_batch_size}
         self._batch_fns: dict[str, BatchFn] = {
             "embed": lambda texts: list(self._embedder.embed(texts)),
             "caption": self._caption_batch,
             "describe_target": self._vlm_batch,
             "select_frontier": self._vlm_batch,
+            "detect": lambda frames: self._detector.detect(frames),
         }
         self._pending: dict[str, collections.deque[_Request]] = {k: collections.deque() for k in KINDS}
         self._stats = {k: _KindStats() for k in KINDS}
@@ -201,11 +208,23 @@ class ModelServer:
         ]
         return self._call("select_frontier", requests, on_timeout=None)
 
+    def detect(self, rgbs: Sequence[np.ndarray], depths: Sequence[np.ndarray] | None = None) -> list[np.ndarray | None]:
+        if self._detector is None:
+            raise UserError("no detector is served: set detection.mode=model, detection.backend and detection.model")
+        depths = list(depths) if depths is not None else [None] * len(rgbs)
+        if len(depths) != len(rgbs):
+            raise ValueError("detect: rgbs and depths must have the same length")
+        return self._call("detect", list(zip(rgbs, depths)), on_timeout=None)
+
     def stats(self) -> dict:
-        """``{"queue": requests waiting now, kind: counters}`` for each kind of ``KINDS``."""
+        """``{"queue": requests waiting now, kind: counters}`` for each kind of ``KINDS``; the
+        ``detect`` counters add the backend's (frames, detections kept, unknown labels)."""
         with self._cond:
             waiting = sum(len(q) for q in self._pending.values())
-            return {"queue": waiting} | {k: s.as_dict() for k, s in self._stats.items()}
+            out = {"queue": waiting} | {k: s.as_dict() for k, s in self._stats.items()}
+            if self._detector is not None:
+                out["detect"] |= {k: int(v) for k, v in dict(self._detector.counts).items()}
+            return out
 
     def close(self) -> None:
         with self._cond:
@@ -327,10 +346,20 @@ def make_vlm(vlm_cfg: Any) -> Any | None:
     return None
 
 
+def make_detector(det_cfg: Any) -> Any | None:
+    """The detector backend of ``DetectionConfig`` (None unless ``mode=model``), loaded now."""
+    if det_cfg.mode != "model":
+        return None
+    from objnav_jax.models.detectors import make_detector as make
+
+    return make(det_cfg)
+
+
 def build_models(cfg: Any, vlm: Any | None = None) -> ModelServer:
     """The ModelClient for a run of ``cfg`` (objnav_jax.config.Config): the embedder of
     ``cfg.embedder`` (loaded on first use), the VLM of ``cfg.vlm`` (or ``vlm`` if given, e.g.
-    an already loaded backend), else the ground-truth captioner and the offline target file."""
+    an already loaded backend), else the ground-truth captioner and the offline target file,
+    and the detector of ``cfg.detection`` when its mode is ``model`` (loaded now)."""
     from objnav_jax.models.captioner import GroundTruthCaptioner
     from objnav_jax.models.embedder import SentenceEmbedder
     from objnav_jax.user_cache import cache_dir
@@ -346,4 +375,6 @@ def build_models(cfg: Any, vlm: Any | None = None) -> ModelServer:
         max_wait_ms=cfg.vlm.max_wait_ms,
         embed_batch_size=e.max_batch_size,
         timeout_s=cfg.vlm.timeout_s,
+        detector=make_detector(cfg.detection),
+        detect_batch_size=cfg.detection.max_batch_size,
     )

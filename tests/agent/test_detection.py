@@ -1,14 +1,13 @@
-"""Noisy ground truth: each failure mode on its own, determinism, and the detector hook."""
+"""Noisy ground truth: each failure mode on its own, determinism; the model mode's config."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from objnav_jax.agent.detection import NoiseParams, noisy_labels, resolve_detector
+from objnav_jax.agent.detection import NoiseParams, detects_at, needs_model_server, noisy_labels
 from objnav_jax.categories import GOAL_CATEGORIES, category_id
-from objnav_jax.config import load_config
-from objnav_jax.errors import UserError
+from objnav_jax.config import ConfigError, load_config
 
 H, W = 24, 32
 
@@ -62,10 +61,14 @@ def test_offset_moves_labels_sideways_by_depth():
     assert set(rows_out.tolist()) <= set(rows_in.tolist())  # only columns move
 
 
-def test_detector_mode_needs_a_backend():
-    cfg = load_config(None, ["detection.mode=detector"])
-    with pytest.raises(UserError):
-        resolve_detector(cfg, None)
-    fn = lambda rgb: np.zeros(rgb.shape[:3], np.int32)
-    assert resolve_detector(cfg, fn) is fn
-    assert resolve_detector(load_config(None, []), fn) is None
+def test_model_mode_needs_a_model_and_the_model_server():
+    with pytest.raises(ConfigError, match="detection.model is required with detection.mode=model"):
+        load_config(None, ["detection.mode=model"])
+    with pytest.raises(ConfigError, match="detection.mode: expected one of"):
+        load_config(None, ["detection.mode=detector"])  # the old hook's mode is gone
+    nearest = ["agent.selector=nearest"]
+    assert not needs_model_server(load_config(None, nearest))
+    assert needs_model_server(load_config(None, [*nearest, "detection.mode=model", "detection.model=org/name"]))
+    assert needs_model_server(load_config(None, ["agent.selector=lm"]))
+    assert [s for s in range(10) if detects_at(s, 4)] == [0, 4, 8]
+    assert all(detects_at(s, 1) for s in range(5))
