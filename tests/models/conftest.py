@@ -46,3 +46,17 @@ def map_images():
     val = np.zeros((64, 64, 3), np.uint8)
     val[:, 32:] = 200
     return sem, val, [(10.0, 12.0), (40.0, 50.0), (60.0, 5.0)]
+
+
+@pytest.fixture(scope="session")
+def tiny_detector_dirs(tmp_path_factory):
+    """{backend: folder} of the tiny random-weight Mask2Former and OWLv2 built by
+    scripts/make_tiny_detectors.py."""
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "scripts" / "make_tiny_detectors.py"
+    spec = importlib.util.spec_from_file_location("make_tiny_detectors", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.build_tiny_detectors(tmp_path_factory.mktemp("tiny_detectors"))
