@@ -132,3 +132,4 @@ def test_detected_labels_enter_map_fusion_every_k_steps(tiny_detector_dirs):
     env.close()
     assert st["requests"] == 2 + 2 + 2 and st["calls"] == 3  # the probe, then steps 0 and 2: one call each
     assert all(s.tally.frames == 3 for s in agent.slots)
+

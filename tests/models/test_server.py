@@ -141,20 +141,29 @@ def test_concurrent_callers_share_batches_and_get_their_own_replies(tiny_vlm, ma
 
 
 @pytest.mark.ray
-def test_ray_model_actor_serves_the_same_calls(tmp_path):
+def test_ray_model_actor_serves_the_same_calls(tmp_path, tiny_detector_dirs):
     ray = pytest.importorskip("ray")
+    from objnav_jax.models.detectors import make_detector
     from objnav_jax_workers.model_actor import RayModelClient, create_model_actor
 
-    # the offline models: the actor starts without torch, so the test stays short
-    cfg = load_config(None, ["vlm.max_batch_size=4", "vlm.max_wait_ms=1000", f"vlm.cache_dir={tmp_path}"])
+    # the offline models and the tiny OWLv2 (one cluster start for both kinds of call)
+    cfg = load_config(None, ["vlm.max_batch_size=4", "vlm.max_wait_ms=1000", f"vlm.cache_dir={tmp_path}",
+                             "detection.mode=model", "detection.backend=owlv2", "detection.threshold=0",
+                             f"detection.model={tiny_detector_dirs['owlv2']}"])
+    rng = np.random.default_rng(3)
+    frames = [(rng.integers(0, 256, (48, 64, 3), dtype=np.uint8), np.full((48, 64), 3.0, np.float32))
+              for _ in range(4)]
+    direct = make_detector(cfg.detection).detect(frames)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         client = RayModelClient(create_model_actor(cfg))
         sets = [_frame_set(c, i) for i, c in enumerate(["bed", "toilet", "sofa", "desk"])]
         captions = [None] * len(sets)
+        labels = [None] * len(frames)
 
         def call(i):
             captions[i] = client.caption([sets[i]], PROMPTS.caption)[0]
+            labels[i] = client.detect([frames[i][0]], [frames[i][1]])[0]
 
         threads = [threading.Thread(target=call, args=(i,)) for i in range(len(sets))]
         for t in threads:
@@ -165,6 +174,10 @@ def test_ray_model_actor_serves_the_same_calls(tmp_path):
         assert client.describe_target(["bed"], PROMPTS.describe_target) == [TARGETS["bed"]]
         st = client.stats()["caption"]
         assert st["requests"] == 4 and st["batches"] < 4  # the callers shared batches in the actor
+        for got, want in zip(labels, direct):  # detect: i32 [H, W] per frame, batched in the actor
+            assert got.dtype == np.int32 and got.shape == want.shape and np.mean(got == want) > 0.99
+        st = client.stats()["detect"]
+        assert st["requests"] == st["frames"] == 4 and st["batches"] < 4
         with pytest.raises(UserError, match="needs a VLM"):
             image = np.zeros((8, 8, 3), np.uint8)
             client.select_frontier([image], [image], [[(1.0, 2.0)]], [""], PROMPTS.select_frontier, ["bed"])
