@@ -71,6 +71,19 @@ def _check_files(cfg: Config) -> None:
     det = cfg.detection.model
     if cfg.detection.mode == "model" and _looks_like_path(det) and not Path(det).exists():
         raise UserError(f"detection.model={det}: folder not found")
+    if cfg.detection.mode == "model" and not Path(det).exists() and not _in_hub_cache(det):
+        raise UserError(f"detection.model={det}: neither a folder nor in the local hub cache "
+                        f"(run `huggingface-cli download {det}` first)")
+
+
+def _in_hub_cache(repo_id: str) -> bool:
+    """Whether the local hub cache holds ``repo_id``'s config.json (no network)."""
+    from huggingface_hub import try_to_load_from_cache
+
+    try:
+        return isinstance(try_to_load_from_cache(repo_id, "config.json"), str)
+    except ValueError:  # not a valid repo id
+        return False
 
 
 def _looks_like_path(name: str) -> bool:

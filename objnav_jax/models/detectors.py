@@ -63,7 +63,7 @@ class _TransformersDetector:
         except (OSError, ValueError) as err:
             raise UserError(
                 f"detection.model={model}: cannot load it offline as detection.backend="
-                f"{self.backend} ({str(err).strip().splitlines()[0][:200]}); give a local folder or run "
+                f"{self.backend} ({str(err).strip().splitlines()[0].split('. ')[0][:200]}); give a local folder or run "
                 "`huggingface-cli download` first"
             ) from None
         self.model.to(self.device).eval()

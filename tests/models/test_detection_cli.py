@@ -60,6 +60,14 @@ def test_a_missing_detector_folder_is_one_line_exit_2(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_a_hub_id_outside_the_local_cache_is_one_line_exit_2(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(_argv(out, "detection.model=no-such-org/no-such-detector")) == 2
+    assert _one_line(capsys).startswith("objnav-jax: error: detection.model=no-such-org/no-such-detector: neither a "
+                                        "folder nor in the local hub cache")
+    assert not out.exists()
+
+
 def test_a_missing_extra_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "transformers" else real(name, *a))
