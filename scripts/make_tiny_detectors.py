@@ -31,8 +31,12 @@ IMAGE_SIZE = 64  # pixels, both models
 def build_tiny_mask2former(out_dir: str | Path, seed: int = 0) -> Path:
     """Write the tiny Mask2Former and its image processor to ``out_dir``; returns the folder."""
     import torch
-    from transformers import Mask2FormerConfig, Mask2FormerForUniversalSegmentation, SwinConfig
-    from transformers import Mask2FormerImageProcessorPil
+    from transformers import (
+        Mask2FormerConfig,
+        Mask2FormerForUniversalSegmentation,
+        Mask2FormerImageProcessorPil,
+        SwinConfig,
+    )
 
     id2label = dict(enumerate(TINY_COCO_LABELS))
     backbone = SwinConfig(
@@ -83,13 +87,13 @@ def build_tiny_owlv2(out_dir: str | Path, seed: int = 0) -> Path:
     from transformers import Owlv2Config, Owlv2ForObjectDetection, Owlv2ImageProcessorPil, Owlv2Processor
 
     tokenizer = train_clip_tokenizer()
-    tower = dict(hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2)
+    tower = {"hidden_size": 32, "intermediate_size": 64, "num_hidden_layers": 1, "num_attention_heads": 2}
     config = Owlv2Config(
-        text_config=tower | dict(
-            vocab_size=len(tokenizer), max_position_embeddings=16, pad_token_id=tokenizer.pad_token_id,
-            bos_token_id=tokenizer.bos_token_id, eos_token_id=tokenizer.eos_token_id,
-        ),
-        vision_config=tower | dict(image_size=IMAGE_SIZE, patch_size=16),
+        text_config=tower | {
+            "vocab_size": len(tokenizer), "max_position_embeddings": 16, "pad_token_id": tokenizer.pad_token_id,
+            "bos_token_id": tokenizer.bos_token_id, "eos_token_id": tokenizer.eos_token_id,
+        },
+        vision_config=tower | {"image_size": IMAGE_SIZE, "patch_size": 16},
         projection_dim=32,
     )
     torch.manual_seed(seed)

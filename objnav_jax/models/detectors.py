@@ -52,9 +52,8 @@ class _TransformersDetector:
         self.device = torch.device(device)
         self.dtype = getattr(torch, dtype)
         self.counts: Counter[str] = Counter(frames=0, detections=0, unknown_labels=0)
-        if Path(model).is_absolute() or model.startswith((".", "~")):
-            if not Path(model).expanduser().is_dir():
-                raise UserError(f"detection.model={model}: folder not found")
+        if (Path(model).is_absolute() or model.startswith((".", "~"))) and not Path(model).expanduser().is_dir():
+            raise UserError(f"detection.model={model}: folder not found")
         try:
             self.processor = getattr(transformers, self._processor_class).from_pretrained(model, local_files_only=True)
             self.model = getattr(transformers, self._model_class).from_pretrained(

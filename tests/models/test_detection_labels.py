@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from objnav_jax.categories import CATEGORIES, category_id
-from objnav_jax.models.detection_labels import DETECTOR_NAMES, QUERY_NAMES, label_category, label_lookup, query_texts
+from objnav_jax.models.detection_labels import (
+    DETECTOR_NAMES,
+    QUERY_NAMES,
+    label_category,
+    label_lookup,
+    query_texts,
+)
 
 
 @pytest.mark.parametrize("name, ours", [
