@@ -69,6 +69,7 @@ VOLATILE_KEYS = frozenset(
         "vlm.num_gpus",
         "vlm.api_key_env",
         "embedder.max_batch_size",
+        "detection.max_batch_size",
         "eval.num_pictures",
         "eval.animation",
         "eval.progress",
