@@ -227,8 +227,12 @@ class BatchAgent:
         every = self.cfg.detection.every_steps
         due = [i for i, s in enumerate(self.slots) if s is not None and detects_at(s.steps, every)]
         if due:
-            rgb, depth = np.asarray(obs.rgb), np.asarray(obs.depth, np.float32)
-            for i, labels in zip(due, self.models.detect([rgb[i] for i in due], [depth[i] for i in due])):
+            rgb = np.asarray(obs.rgb)
+            depths = None  # only the box -> mask rule needs depth (it would cross Ray for nothing)
+            if self.cfg.detection.backend == "owlv2":
+                depth = np.asarray(obs.depth, np.float32)
+                depths = [depth[i] for i in due]
+            for i, labels in zip(due, self.models.detect([rgb[i] for i in due], depths)):
                 if labels is not None:
                     out[i] = labels
         return out
