@@ -4,8 +4,9 @@ frontiers -> frontier choice -> geodesic field -> action, for B environment slot
 Per step (``BatchAgent.act``):
 
 1. semantics for all slots: the simulator's labels, noisy labels (one jit, vmap over B) or a
-   detector model (one batched ``models.detect`` call for the slots that detect this step), and their quality against the ground truth (``detection_quality.frame_stats``,
-   one jit over B; K ints per slot come to the host);
+   detector model (one batched ``models.detect`` call for the slots that detect this step), and
+   their quality against the ground truth (``detection_quality.frame_stats``, one jit over B; K
+   ints per slot come to the host);
 2. value scores (``CaptionScores``, for the selectors that read the value map): every
    ``agent.caption_frames`` steps all slots are captioned from their last frames and scored
    cos_sim(T_image, T_target) on a model thread;
