@@ -191,6 +191,9 @@ class DetectionConfig:
     device: str = "cpu"  # model: torch device ("cuda:0")
     dtype: Literal["float32", "float16", "bfloat16"] = "float32"
     max_batch_size: int = _rng(1, 1024, default=8)  # model: frames per forward pass of the server
+    # model: how long a detect batch waits for more frames. 0: a step's call is a batch already,
+    # and frames that arrive while the model is busy (other Ray workers) join the next batch
+    max_wait_ms: float = _rng(0.0, 60000.0, default=0.0)
     # owlv2: a box keeps the pixels whose depth lies within box_depth_band_m of the box's
     # box_depth_percentile-th percentile depth (its near surface)
     box_depth_percentile: float = _rng(0.0, 100.0, default=25.0)

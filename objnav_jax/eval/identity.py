@@ -70,6 +70,7 @@ VOLATILE_KEYS = frozenset(
         "vlm.api_key_env",
         "embedder.max_batch_size",
         "detection.max_batch_size",
+        "detection.max_wait_ms",
         "eval.num_pictures",
         "eval.animation",
         "eval.progress",

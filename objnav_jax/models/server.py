@@ -93,7 +93,7 @@ class ModelServer:
       detector: object with ``detect(list[(rgb, depth)]) -> list[i32 [H, W]]`` and ``counts``
         (objnav_jax.models.detectors), or None (``detect`` then raises a UserError).
       max_batch_size / max_wait_ms: VLM and caption batching; ``embed_batch_size`` for embeddings,
-        ``detect_batch_size`` for detection (the wait is shared).
+        ``detect_batch_size`` and ``detect_wait_ms`` (None: max_wait_ms) for detection.
       timeout_s: how long a call waits for its replies.
       embed_cache_size: embeddings kept by text (least recently used dropped): every client of
         the server (agents, Ray workers through the model actor) shares them, and a call whose
@@ -115,6 +115,7 @@ class ModelServer:
         embed_cache_size: int = 20_000,
         detector: Any | None = None,
         detect_batch_size: int = 8,
+        detect_wait_ms: float | None = None,
     ):
         self._embedder_factory = embedder
         self._captioner = captioner
@@ -124,7 +125,9 @@ class ModelServer:
         self._target_cache = (
             TargetDescriptionCache(cache_dir, vlm.model_key, offline_targets) if vlm is not None else None
         )
-        self._max_wait_s = max_wait_ms / 1000.0
+        self._waits_s = {k: max_wait_ms / 1000.0 for k in KINDS}
+        if detect_wait_ms is not None:
+            self._waits_s["detect"] = detect_wait_ms / 1000.0
         self._timeout_s = timeout_s
         self._embed_cache: collections.OrderedDict[str, np.ndarray] = collections.OrderedDict()
         self._embed_cache_size = int(embed_cache_size)
@@ -285,7 +288,7 @@ class ModelServer:
                     k
                     for k, q in self._pending.items()
                     if q
-                    and (self._closed or len(q) >= self._caps[k] or now - q[0].enqueued >= self._max_wait_s)
+                    and (self._closed or len(q) >= self._caps[k] or now - q[0].enqueued >= self._waits_s[k])
                 ]
                 if ready:
                     kind = min(ready, key=lambda k: self._pending[k][0].enqueued)
@@ -293,7 +296,7 @@ class ModelServer:
                     return kind, [q.popleft() for _ in range(min(len(q), self._caps[kind]))]
                 if self._closed:
                     return None
-                deadlines = [q[0].enqueued + self._max_wait_s for q in self._pending.values() if q]
+                deadlines = [q[0].enqueued + self._waits_s[k] for k, q in self._pending.items() if q]
                 self._cond.wait(timeout=max(min(deadlines) - now, 0.0) if deadlines else None)
 
     def _serve(self) -> None:
@@ -377,4 +380,5 @@ def build_models(cfg: Any, vlm: Any | None = None) -> ModelServer:
         timeout_s=cfg.vlm.timeout_s,
         detector=make_detector(cfg.detection),
         detect_batch_size=cfg.detection.max_batch_size,
+        detect_wait_ms=cfg.detection.max_wait_ms,
     )

@@ -69,7 +69,7 @@ def test_the_server_batches_detect_calls_from_several_callers(tiny_detector_dirs
     import threading
 
     cfg = _cfg(tiny_detector_dirs, backend, "detection.threshold=0", "detection.max_batch_size=8",
-               "vlm.max_wait_ms=1000")  # both callers are in before it starts
+               "detection.max_wait_ms=1000")  # both callers are in before it starts
     with build_models(cfg) as models:
         direct = make_detector(cfg.detection).detect(_frames(6))
         out = {}
