@@ -2,7 +2,13 @@
 
 Category ids are 1-based; 0 means "no object" (floor, wall, ceiling, unknown). Map channel
 of category ``k`` is ``objnav_jax.maps.CATEGORY_OFFSET + k - 1``. The first six are HM3D's ObjectNav goal
-categories (habitat-lab's ``objectnav_hm3d`` task), in habitat-lab's order.
+categories (habitat-lab's ``objectnav_hm3d`` task), in habitat-lab's order; then ten distractors
+(ids 7..16): these sixteen (:data:`CATEGORIES`) are the built-in homes' furniture and the map's
+default channels (4 + 16 = 20). :data:`EXTRA_CATEGORIES` (ids 17..26) are the goal categories of
+MP3D ObjectNav (21, in the order of the v1 episode files' ``category_to_task_category_id``) that
+are not among those sixteen; a run maps them only when its map has their channels
+(``map.num_channels: auto`` gives a dataset the channels its goal categories need).
+Ids stay below 32: the built-in renderer packs a cell's category in 5 bits.
 """
 
 from __future__ import annotations
@@ -11,16 +17,20 @@ from collections.abc import Mapping
 
 __all__ = [
     "ALIASES",
+    "ALL_CATEGORIES",
     "CATEGORIES",
     "CATEGORY_COLORS",
     "CATEGORY_TO_ID",
+    "EXTRA_CATEGORIES",
     "GOAL_CATEGORIES",
     "MAP_PALETTE",
     "NAME_TO_CATEGORY",
+    "MAX_CATEGORY_ID",
     "NUM_CATEGORIES",
     "canonical_name",
     "category_for_name",
     "category_id",
+    "category_list",
     "normalize_name",
 ]
 
@@ -38,8 +48,23 @@ DISTRACTOR_CATEGORIES: tuple[str, ...] = (
     "wardrobe",
 )
 CATEGORIES: tuple[str, ...] = GOAL_CATEGORIES + DISTRACTOR_CATEGORIES
-NUM_CATEGORIES: int = len(CATEGORIES)  # 16: map channels 4..19
-CATEGORY_TO_ID: dict[str, int] = {name: i + 1 for i, name in enumerate(CATEGORIES)}
+NUM_CATEGORIES: int = len(CATEGORIES)  # 16: the default map channels 4..19
+# MP3D ObjectNav's goal categories beyond the sixteen, in MP3D's task-id order (docs/habitat.md)
+EXTRA_CATEGORIES: tuple[str, ...] = (
+    "picture",
+    "cushion",
+    "chest_of_drawers",
+    "stool",
+    "towel",
+    "shower",
+    "fireplace",
+    "gym_equipment",
+    "seating",
+    "clothes",
+)
+ALL_CATEGORIES: tuple[str, ...] = CATEGORIES + EXTRA_CATEGORIES  # ids 1..26
+MAX_CATEGORY_ID: int = len(ALL_CATEGORIES)  # 26: at most 4 + 26 = 30 map channels
+CATEGORY_TO_ID: dict[str, int] = {name: i + 1 for i, name in enumerate(ALL_CATEGORIES)}
 
 # RGB uint8 colour per category (index 0: "no object"), used by the renderer and map images.
 CATEGORY_COLORS: tuple[tuple[int, int, int], ...] = (
@@ -60,10 +85,20 @@ CATEGORY_COLORS: tuple[tuple[int, int, int], ...] = (
     (170, 110, 40),  # desk
     (128, 0, 0),  # bookshelf
     (128, 128, 0),  # wardrobe
+    (255, 160, 122),  # picture
+    (199, 21, 133),  # cushion
+    (139, 90, 43),  # chest_of_drawers
+    (100, 149, 237),  # stool
+    (176, 224, 230),  # towel
+    (72, 61, 139),  # shower
+    (178, 34, 34),  # fireplace
+    (85, 107, 47),  # gym_equipment
+    (218, 165, 32),  # seating
+    (147, 112, 219),  # clothes
 )
 
 # the palette of objnav_jax.maps' images: (name, rgb) of category 1, 2, ...
-MAP_PALETTE: tuple[tuple[str, tuple[int, int, int]], ...] = tuple(zip(CATEGORIES, CATEGORY_COLORS[1:]))
+MAP_PALETTE: tuple[tuple[str, tuple[int, int, int]], ...] = tuple(zip(ALL_CATEGORIES, CATEGORY_COLORS[1:]))
 
 
 def category_id(name: str) -> int:
@@ -71,12 +106,17 @@ def category_id(name: str) -> int:
     try:
         return CATEGORY_TO_ID[name]
     except KeyError:
-        raise ValueError(f"unknown object category {name!r} (known: {', '.join(CATEGORIES)})") from None
+        raise ValueError(f"unknown object category {name!r} (known: {', '.join(ALL_CATEGORIES)})") from None
+
+
+def category_list(text: str) -> tuple[str, ...]:
+    """Names of a comma-separated list (``dataset.extra_categories``), stripped, empties dropped."""
+    return tuple(c.strip() for c in text.split(",") if c.strip())
 
 
 # ---------------------------------------------------------------------------------- names
 # The one table from the names datasets and detectors use to ours: a name is lower-cased,
-# ``_`` and ``-`` become spaces, and it is looked up among our 16 names and these aliases.
+# ``_`` and ``-`` become spaces, and it is looked up among our 26 names and these aliases.
 
 
 def normalize_name(name: str) -> str:
@@ -113,16 +153,20 @@ ALIASES: dict[str, str] = {
     "book shelf": "bookshelf",
     "bookcase": "bookshelf",
     "book case": "bookshelf",
+    # MP3D's extra goal categories (mpcat40 names; the raw names reach them via category_mapping.tsv)
+    "painting": "picture",
+    "dresser": "chest_of_drawers",
+    "floor cushion": "cushion",
 }
 
 NAME_TO_CATEGORY: dict[str, int] = {
-    **{normalize_name(name): CATEGORY_TO_ID[name] for name in CATEGORIES},
+    **{normalize_name(name): CATEGORY_TO_ID[name] for name in ALL_CATEGORIES},
     **{normalize_name(alias): CATEGORY_TO_ID[ours] for alias, ours in ALIASES.items()},
 }
 
 
 def category_for_name(name: str, raw_to_mpcat40: Mapping[str, str] | None = None) -> int:
-    """Our category id (1..16) for an annotation or episode category name, 0 if none."""
+    """Our category id (1..26) for an annotation or episode category name, 0 if none."""
     key = normalize_name(name)
     found = NAME_TO_CATEGORY.get(key, 0)
     if not found and raw_to_mpcat40:
@@ -133,4 +177,4 @@ def category_for_name(name: str, raw_to_mpcat40: Mapping[str, str] | None = None
 def canonical_name(name: str, raw_to_mpcat40: Mapping[str, str] | None = None) -> str | None:
     """Our category name for a dataset's name (e.g. HSSD's ``couch`` -> ``sofa``), or None."""
     found = category_for_name(name, raw_to_mpcat40)
-    return CATEGORIES[found - 1] if found else None
+    return ALL_CATEGORIES[found - 1] if found else None

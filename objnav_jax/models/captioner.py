@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from objnav_jax.categories import CATEGORIES, CATEGORY_TO_ID
+from objnav_jax.categories import ALL_CATEGORIES, CATEGORY_TO_ID
 from objnav_jax.models.base import FrameSet
 
 __all__ = ["ROOM_OBJECTS", "GroundTruthCaptioner", "describe_labels"]
@@ -41,9 +41,9 @@ def _join(items: list[str]) -> str:
 
 
 def describe_labels(semantic: np.ndarray, min_share: float = 0.002, max_objects: int = 5) -> str:
-    """One sentence from category-id images int [..., H, W] (ids 1..16, 0 = nothing)."""
+    """One sentence from category-id images int [..., H, W] (ids 1..26, 0 = nothing)."""
     ids = np.asarray(semantic).ravel()
-    counts = np.bincount(np.clip(ids, 0, len(CATEGORIES)), minlength=len(CATEGORIES) + 1)[1:]
+    counts = np.bincount(np.clip(ids, 0, len(ALL_CATEGORIES)), minlength=len(ALL_CATEGORIES) + 1)[1:]
     share = counts / max(ids.size, 1)
     order = sorted(i for i in np.argsort(-share, kind="stable")[:max_objects] if share[i] >= min_share)
     if not order:
@@ -53,7 +53,7 @@ def describe_labels(semantic: np.ndarray, min_share: float = 0.002, max_objects:
     }
     room = max(room_share, key=room_share.get)
     scene = f"a {room}-like scene" if room_share[room] >= min_share else "a scene"
-    return f"A robot observes {scene} with {_join([_phrase(CATEGORIES[i]) for i in order])}."
+    return f"A robot observes {scene} with {_join([_phrase(ALL_CATEGORIES[i]) for i in order])}."
 
 
 class GroundTruthCaptioner:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from objnav_jax.categories import CATEGORIES
+from objnav_jax.categories import ALL_CATEGORIES, CATEGORIES
 from objnav_jax.errors import UserError
 
 __all__ = [
@@ -100,8 +100,8 @@ def load_prompts(path: str | Path = "") -> Prompts:
 
 
 def load_target_descriptions(path: str | Path = "") -> dict[str, str]:
-    """category -> T_target sentence (empty path: the package's); every category of
-    objnav_jax.categories must be present."""
+    """category -> T_target sentence (empty path: the package's); each of the sixteen
+    ``CATEGORIES`` must be present, the ``EXTRA_CATEGORIES`` (MP3D's) are kept where given."""
     p = Path(path) if str(path) else PACKAGED_TARGET_DESCRIPTIONS
     if not p.is_file():
         raise UserError(f"vlm.target_descriptions_file={path}: file not found")
@@ -114,7 +114,7 @@ def load_target_descriptions(path: str | Path = "") -> dict[str, str]:
     missing = [c for c in CATEGORIES if not isinstance(raw.get(c), str) or not raw[c].strip()]
     if missing:
         raise UserError(f"{path}: no description for {', '.join(missing)}")
-    return {c: raw[c].strip() for c in CATEGORIES}
+    return {c: raw[c].strip() for c in ALL_CATEGORIES if c in CATEGORIES or isinstance(raw.get(c), str) and raw[c].strip()}
 
 
 class TargetDescriptionCache:

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from objnav_jax.categories import CATEGORIES
+from objnav_jax.categories import ALL_CATEGORIES
 from objnav_jax.sim.types import Episode
 
 __all__ = [
@@ -138,8 +138,8 @@ def value_index(info: FrontierInfo, distance_weight: float = 0.0) -> int | None:
 
 
 def frontier_sentence(near: np.ndarray) -> str:
-    """The lm selector's description of a frontier from its nearby categories bool [16]."""
-    names = [CATEGORIES[k].replace("_", " ") for k in np.flatnonzero(near)]
+    """The lm selector's description of a frontier from its nearby categories bool [C - 4]."""
+    names = [ALL_CATEGORIES[k].replace("_", " ") for k in np.flatnonzero(near)]
     if not names:
         return "An unexplored doorway or corridor with no objects seen nearby."
     return "An unexplored area next to " + ", ".join(f"a {n}" for n in names) + "."

@@ -19,7 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from objnav_jax.agent.selectors.base import Choice, Needs, SelectRequest, value_index
-from objnav_jax.categories import CATEGORIES, CATEGORY_COLORS, MAP_PALETTE
+from objnav_jax.categories import ALL_CATEGORIES, CATEGORY_COLORS, MAP_PALETTE
 from objnav_jax.config import Config
 from objnav_jax.maps import CATEGORY_OFFSET, semantic_map_image, value_map_image
 from objnav_jax.viz import annotate_map, cell_to_pixel
@@ -30,9 +30,9 @@ IMAGE_SCALE = 2  # pixels per map cell in the prompt images
 
 
 def semantic_info(grid_categories: np.ndarray) -> str:
-    """The colour legend of the categories present in a map crop (bool [16])."""
+    """The colour legend of the categories present in a map crop (bool [C - 4])."""
     present = [
-        f"{CATEGORIES[k].replace('_', ' ')}: RGB{tuple(CATEGORY_COLORS[k + 1])}" for k in np.flatnonzero(grid_categories)
+        f"{ALL_CATEGORIES[k].replace('_', ' ')}: RGB{tuple(CATEGORY_COLORS[k + 1])}" for k in np.flatnonzero(grid_categories)
     ]
     base = "unexplored: white, explored free space: light grey, obstacles: dark grey, trajectory: blue, robot: red"
     return base + ("; objects: " + ", ".join(present) if present else "; no objects mapped yet")
@@ -47,7 +47,7 @@ def prompt_images(request: SelectRequest) -> tuple[np.ndarray, np.ndarray, np.nd
         np.asarray(semantic_map_image(crop.grid, palette=MAP_PALETTE)), scale=IMAGE_SCALE, points=local, valid=info.valid
     )
     val = annotate_map(np.asarray(value_map_image(crop.value)), scale=IMAGE_SCALE)
-    cats = (crop.grid[CATEGORY_OFFSET : CATEGORY_OFFSET + len(CATEGORIES)] > 0).any(axis=(1, 2))
+    cats = (crop.grid[CATEGORY_OFFSET : CATEGORY_OFFSET + len(ALL_CATEGORIES)] > 0).any(axis=(1, 2))
     return sem, val, cell_to_pixel(local, IMAGE_SCALE), semantic_info(cats)
 
 

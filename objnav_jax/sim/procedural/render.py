@@ -51,8 +51,9 @@ __all__ = [
 
 MAX_RECORDS = 5  # visible surfaces kept per image column (beyond: the farthest one is kept);
 # apartments need at most 5 (measured over 100k random columns: 0.006% need 5)
-# packed cell: category (bits 0-4) | instance (5-14) | colour class (15-19) | height cm (20-28)
-_INST_SHIFT, _CLASS_SHIFT, _H_SHIFT = 5, 15, 20
+# packed cell: category (bits 0-4) | instance (5-14) | colour class (15-20) | height cm (21-29);
+# 6 class bits: 27 category colours + 7 wall colours + clutter + outside = 36 classes
+_INST_SHIFT, _CLASS_SHIFT, _H_SHIFT = 5, 15, 21
 _CLUTTER_CLASS = len(CATEGORY_COLORS) + len(ROOM_TYPES)
 _OUTSIDE_CLASS = _CLUTTER_CLASS + 1
 CLUTTER_RGB = (120, 100, 80)
@@ -69,7 +70,7 @@ WALL_RGB = {  # per room type
     "office": (200, 210, 190),
     "hallway": (210, 205, 195),
 }
-# colour of each class: categories 0..16, walls per room type, clutter, outside
+# colour of each class: categories 0..26, walls per room type, clutter, outside
 CLASS_RGB = np.array(list(CATEGORY_COLORS) + [WALL_RGB[t] for t in ROOM_TYPES] + [CLUTTER_RGB, OUTSIDE_RGB],
                      dtype=np.float32)
 
@@ -239,7 +240,7 @@ def column_records(spec: RenderSpec, packed: jax.Array, x: jax.Array, z: jax.Arr
     face_x = jnp.take_along_axis(tx_in > tz_in, rec_s, axis=0)
     r_h = (r_key >> _H_SHIFT).astype(jnp.float32) * 0.01
     shade = (1.0 - 0.6 * jnp.clip(r_in / spec.max_depth_m, 0.0, 1.0)) * jnp.where(face_x & (r_h >= cam), 0.8, 1.0)
-    rgb = (jnp.asarray(CLASS_RGB)[(r_key >> _CLASS_SHIFT) & 31] * shade[..., None]).astype(jnp.int32)
+    rgb = (jnp.asarray(CLASS_RGB)[(r_key >> _CLASS_SHIFT) & ((1 << (_H_SHIFT - _CLASS_SHIFT)) - 1)] * shade[..., None]).astype(jnp.int32)
     r_rgb = (rgb[..., 0] << 16) | (rgb[..., 1] << 8) | rgb[..., 2]  # [K, W] 0xRRGGBB
 
     rec_a = jnp.where(jnp.isfinite(rec_a), rec_a, -jnp.inf)  # unused slots match no row
