@@ -130,6 +130,12 @@ class DatasetConfig:
     max_episodes: int = _rng(0, 10**7, default=0)  # 0: all
     skip_multi_floor: bool = False  # habitat datasets: drop episodes whose goal is on another floor
     floor_height_m: float = _rng(0.1, 10.0, default=1.0)  # height gap that separates floors
+    # a goal category with no map channel (no category of ours, or beyond map.num_channels):
+    # error (preflight, exit 2) or skip (drop its episodes; counted in the log and summary.json)
+    unmapped_categories: Literal["error", "skip"] = "error"
+    # built-in homes: comma-separated categories beyond the sixteen that the homes also hold and
+    # the episodes may ask for (objnav_jax.sim.procedural.furniture.EXTRA_SPECS: cushion)
+    extra_categories: str = ""
 
 
 @dataclass(frozen=True)
@@ -139,7 +145,9 @@ class MapConfig:
 
     size_cells: int = _rng(16, 4096, default=600)  # N = M
     resolution_m: float = _rng(0.005, 1.0, default=0.05)  # metres per cell
-    num_channels: int = _rng(5, 64, default=20)
+    # C = 4 + category channels; auto: 4 + the highest category id among the dataset's goal
+    # categories and the built-in sixteen (20 for HM3D / HSSD / the built-in homes, 30 for MP3D)
+    num_channels: int | Literal["auto"] = _rng(5, 64, default="auto")
     obstacle_min_height_m: float = _rng(0.0, 5.0, default=0.25)  # above the floor
     obstacle_max_height_m: float = _rng(0.0, 5.0, default=0.88)  # above the floor
     value_decay: float = _rng(0.0, 1.0, default=0.1)  # d in V_{t+1} = s + (1 - d) V_t
@@ -324,6 +332,8 @@ def _check_value(section_cls: type, key: str, value: Any, where: str) -> Any:
         raise ConfigError(f"{where}: expected a finite number, got {value!r}")
     meta = fields[key].metadata
     lo, hi = meta.get("min"), meta.get("max")
+    if isinstance(value, str):  # a word a numeric field also takes (map.num_channels: auto)
+        return value
     if lo is not None and value < lo or hi is not None and value > hi:
         raise ConfigError(f"{where}: {value!r} is out of range [{lo}, {hi}]")
     return value
@@ -468,8 +478,17 @@ def _check_consistency(cfg: Config, where: str) -> None:
         raise ConfigError(f"{where}: sim.min_depth_m must be below sim.max_depth_m")
     if cfg.map.obstacle_min_height_m >= cfg.map.obstacle_max_height_m:
         raise ConfigError(f"{where}: map.obstacle_min_height_m must be below map.obstacle_max_height_m")
-    if cfg.map.num_channels < 4 + 1:
+    if cfg.map.num_channels != "auto" and cfg.map.num_channels < 4 + 1:
         raise ConfigError(f"{where}: map.num_channels must leave room for categories")
+    if cfg.dataset.extra_categories:
+        from objnav_jax.sim.procedural.furniture import EXTRA_SPECS
+
+        from objnav_jax.categories import category_list
+
+        bad = [c for c in category_list(cfg.dataset.extra_categories) if c not in EXTRA_SPECS]
+        if bad:
+            raise ConfigError(f"{where}: dataset.extra_categories: unknown {bad[0]!r} "
+                              f"(the built-in homes can hold: {', '.join(EXTRA_SPECS)})")
     if cfg.vlm.backend == "transformers" and not cfg.vlm.model:
         raise ConfigError(f"{where}: vlm.model is required with vlm.backend=transformers")
     if cfg.vlm.backend == "openai" and not (cfg.vlm.base_url and cfg.vlm.api_model):

@@ -37,7 +37,10 @@ def test_defaults_follow_habitat_objectnav_hm3d() -> None:
     assert cfg.sim.forward_step_m == 0.25 and cfg.sim.turn_angle_deg == 30.0
     assert cfg.sim.max_steps == 500
     assert cfg.eval.success_distance_m == 0.1
-    assert (cfg.map.size_cells, cfg.map.resolution_m, cfg.map.num_channels) == (600, 0.05, 20)
+    assert (cfg.map.size_cells, cfg.map.resolution_m, cfg.map.num_channels) == (600, 0.05, "auto")
+    from objnav_jax.agent.map_config import map_spec
+
+    assert map_spec(cfg).num_channels == 20  # auto, on the built-in homes: 4 + the sixteen
 
 
 def test_config_is_frozen_and_hashable() -> None:

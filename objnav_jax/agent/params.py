@@ -11,7 +11,7 @@ from objnav_jax.agent.navigation import NavParams
 from objnav_jax.agent.rules import Rules
 from objnav_jax.agent.selectors.registry import SelectorInfo
 from objnav_jax.agent.step import StepParams
-from objnav_jax.categories import CATEGORIES, category_for_name, category_id
+from objnav_jax.categories import ALL_CATEGORIES, category_for_name, category_id
 from objnav_jax.config import Config
 from objnav_jax.maps import CATEGORY_OFFSET, MapSpec
 from objnav_jax.sim.types import Episode, EpisodeError
@@ -40,7 +40,7 @@ def frontier_params(cfg: Config, spec: MapSpec) -> FrontierParams:
         cfg.agent.min_frontier_size,
         max(1, round(VALUE_RADIUS_M / res)),
         max(1, round(NEAR_RADIUS_M / res)),
-        min(len(CATEGORIES), spec.num_channels - CATEGORY_OFFSET),
+        min(len(ALL_CATEGORIES), spec.num_channels - CATEGORY_OFFSET),
     )
 
 
@@ -70,16 +70,17 @@ def our_category(category: str) -> str:
     """Our name of an episode's goal category, accepting the datasets' spellings (HSSD's
     ``couch`` -> ``sofa``, MP3D's ``tv`` -> ``tv_monitor``); EpisodeError if it has none of ours.
     The agent speaks to the models in these names (target descriptions, prompts)."""
-    if category in CATEGORIES:
+    if category in ALL_CATEGORIES:
         return category
     found = category_for_name(category)
     if not found:
         raise EpisodeError(f"episode category {category!r} maps to none of objnav-jax's categories")
-    return CATEGORIES[found - 1]
+    return ALL_CATEGORIES[found - 1]
 
 
 def target_channel(category: str) -> int:
-    """The map channel of an episode's goal category (any spelling :func:`our_category` takes)."""
+    """The map channel of an episode's goal category (any spelling :func:`our_category` takes):
+    ``CATEGORY_OFFSET + id - 1`` (cushion, id 18: channel 21; preflight checks it is below C)."""
     return CATEGORY_OFFSET + category_id(our_category(category)) - 1
 
 

@@ -9,20 +9,38 @@ UserError (the CLI: exit 2, and the output folder is left as it was, or not crea
   with ground truth);
 * the files the config names (the prompts, the target descriptions, the scene dataset config,
   a local model folder);
-* what the jitted rollout cannot run (``agent.rollout=jit``).
+* what the jitted rollout cannot run (``agent.rollout=jit``);
+* the dataset's goal categories: each must have a map channel (a category of ours whose id is
+  at most ``map.num_channels - 4``); one that has none is an error naming it and the episode
+  file, or with ``dataset.unmapped_categories: skip`` its episodes are dropped and counted.
 
-It returns the episodes to run, so they are read once.
+:func:`prepare` returns the config with ``map.num_channels: auto`` resolved (4 + the highest
+category id the dataset's goal categories and the built-in sixteen need), the episodes to run
+(read once) and what the summary adds; :func:`preflight` returns the episodes only.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import sys
+from collections import Counter
 from pathlib import Path
+from typing import Any, NamedTuple
 
 from objnav_jax.config import Config
 from objnav_jax.errors import UserError
 from objnav_jax.sim.types import Episode
 
-__all__ = ["preflight"]
+__all__ = ["Prepared", "prepare", "preflight", "unmapped_categories"]
+
+
+class Prepared(NamedTuple):
+    """What :func:`prepare` found: ``cfg`` with ``map.num_channels`` an int, the episodes to
+    run, and ``summary``: the keys summary.json adds (``unmapped_categories`` when skipped)."""
+
+    cfg: Config
+    episodes: list[Episode]
+    summary: dict[str, Any]
 
 
 def _check_scenes(cfg: Config, episodes: list[Episode]) -> None:
@@ -68,8 +86,66 @@ def _check_files(cfg: Config) -> None:
         raise UserError(f"vlm.model={model}: folder not found")
 
 
-def preflight(cfg: Config) -> list[Episode]:
-    """Check ``cfg`` as the module docstring says; returns the episodes of the run."""
+def _check_descriptions(cfg: Config, episodes: list[Episode]) -> None:
+    """A model selector has a target description for every goal category it will be asked for."""
+    from objnav_jax.agent.params import our_category
+    from objnav_jax.agent.selectors import selector_info
+
+    if not selector_info(cfg.agent.selector).needs.models:
+        return
+    from objnav_jax.models.prompts import load_target_descriptions
+
+    have = load_target_descriptions(cfg.vlm.target_descriptions_file)
+    missing = sorted({our_category(ep.object_category) for ep in episodes} - set(have))
+    if missing:
+        raise UserError(f"{cfg.vlm.target_descriptions_file or 'the target descriptions'}: no description for "
+                        f"goal categories {', '.join(missing)} of {cfg.dataset.path or 'the built-in dataset'}")
+
+
+def unmapped_categories(episodes: list[Episode], num_channels: int) -> dict[str, str]:
+    """goal category -> why it has no channel in a map of ``num_channels`` channels (none of
+    ours, or an id beyond the map's category channels), for the episodes' categories."""
+    from objnav_jax.categories import category_for_name
+    from objnav_jax.maps import CATEGORY_OFFSET
+
+    out = {}
+    for name in dict.fromkeys(ep.object_category for ep in episodes):
+        found = category_for_name(name)
+        if not found:
+            out[name] = "none of objnav-jax's categories"
+        elif found > num_channels - CATEGORY_OFFSET:
+            out[name] = f"category id {found}, beyond map.num_channels={num_channels} (auto: {CATEGORY_OFFSET + found})"
+    return out
+
+
+def _resolve_categories(cfg: Config, episodes: list[Episode]) -> tuple[Config, list[Episode], dict[str, Any]]:
+    """``map.num_channels`` resolved from the episodes' goal categories, the episodes whose
+    category has a channel, and the summary's ``unmapped_categories`` entry (skip mode)."""
+    from objnav_jax.agent.map_config import channels_for
+
+    channels = cfg.map.num_channels
+    if channels == "auto":
+        channels = channels_for({ep.object_category for ep in episodes})
+    cfg = dataclasses.replace(cfg, map=dataclasses.replace(cfg.map, num_channels=channels))
+    bad = unmapped_categories(episodes, channels)
+    if not bad:
+        return cfg, episodes, {}
+    counts = Counter(ep.object_category for ep in episodes if ep.object_category in bad)
+    where = cfg.dataset.path or "the built-in dataset"
+    listed = "; ".join(f"{name!r} ({counts[name]} episode(s): {why})" for name, why in bad.items())
+    if cfg.dataset.unmapped_categories == "error":
+        raise UserError(f"{where}: goal categories with no map channel: {listed} "
+                        "(dataset.unmapped_categories=skip drops their episodes)")
+    kept = [ep for ep in episodes if ep.object_category not in bad]
+    print(f"objnav-jax: dataset.unmapped_categories=skip: dropped {len(episodes) - len(kept)} of "
+          f"{len(episodes)} episodes of {where}: {listed}", file=sys.stderr)
+    return cfg, kept, {"unmapped_categories": {"skipped_episodes": len(episodes) - len(kept),
+                                               "by_category": dict(counts), "reason": dict(bad)}}
+
+
+def prepare(cfg: Config) -> Prepared:
+    """Check ``cfg`` as the module docstring says; the resolved config, the episodes of the run
+    (``dataset.max_episodes`` after the unmapped ones are dropped) and the summary's additions."""
     from objnav_jax.eval.jit_runner import check_rollout
     from objnav_jax.sim import load_episodes
 
@@ -78,8 +154,19 @@ def preflight(cfg: Config) -> list[Episode]:
     _check_files(cfg)
     if cfg.dataset.path and not Path(cfg.dataset.path).is_file():
         raise UserError(f"dataset.path={cfg.dataset.path}: episode file not found")
-    episodes = load_episodes(cfg)
+    # the channels come from the whole dataset, so a run's map does not depend on max_episodes
+    episodes = load_episodes(dataclasses.replace(cfg, dataset=dataclasses.replace(cfg.dataset, max_episodes=0)))
+    cfg, episodes, summary = _resolve_categories(cfg, episodes)
+    _check_descriptions(cfg, episodes)
+    if cfg.dataset.max_episodes:
+        episodes = episodes[: cfg.dataset.max_episodes]
     if not episodes:
         raise UserError(f"{cfg.dataset.path or 'the built-in dataset'}: no episodes to run")
     _check_scenes(cfg, episodes)
-    return episodes
+    return Prepared(cfg, episodes, summary)
+
+
+def preflight(cfg: Config) -> list[Episode]:
+    """Check ``cfg`` as the module docstring says; returns the episodes of the run
+    (:func:`prepare` also returns the config as resolved)."""
+    return prepare(cfg).episodes

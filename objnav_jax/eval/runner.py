@@ -332,10 +332,10 @@ def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> di
     raises :class:`~objnav_jax.eval.termination.Terminated`."""
     from objnav_jax.eval.identity import open_run
     from objnav_jax.eval.pictures import PictureHook
-    from objnav_jax.eval.preflight import preflight
+    from objnav_jax.eval.preflight import prepare
     from objnav_jax.eval.termination import disarm, raise_if_stopped, sigterm_grace, stop_requested
 
-    episodes = preflight(cfg)  # before the run folder is touched
+    cfg, episodes, dataset_notes = prepare(cfg)  # before the run folder is touched; map.num_channels resolved
     out_dir = Path(out_dir)
     with sigterm_grace(cfg.eval.term_grace_s), open_run(cfg, out_dir, resume) as (writer, identity):
         dump_config(cfg, out_dir / "config.yaml")
@@ -352,7 +352,7 @@ def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> di
             progress.close()
             summary = finish_run(out_dir, writer.records, cfg, wall_s=time.perf_counter() - t0,
                                  env_steps=evaluator.env_steps, model_stats=evaluator.model_stats(),
-                                 identity=identity, terminated=stop_requested())
+                                 identity=identity, terminated=stop_requested(), **dataset_notes)
             evaluator.close()
         raise_if_stopped(f"the running episodes finished; {len(writer.records)} episodes are written")
     return summary

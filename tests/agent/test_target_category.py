@@ -15,8 +15,8 @@ def test_dataset_names_map_to_our_categories(name, ours):
 
 
 def test_unknown_category_is_a_one_line_episode_error():
-    with pytest.raises(EpisodeError, match="'gym_equipment' maps to none"):
-        target_channel("gym_equipment")
+    with pytest.raises(EpisodeError, match="'spaceship' maps to none"):
+        target_channel("spaceship")
 
 
 def test_an_hssd_spelled_episode_runs_with_a_model_selector():

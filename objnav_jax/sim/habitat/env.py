@@ -81,6 +81,12 @@ class HabitatEnv:
         self._quat = hs_common
         self._settings: HabitatSettings = habitat_settings(cfg)
         self._floor_gap_m = float(cfg.dataset.floor_height_m)
+        from objnav_jax.agent.map_config import num_channels
+        from objnav_jax.maps import CATEGORY_OFFSET
+
+        # the semantic frames label only the categories the run's map has channels for (ids
+        # 1..C-4: the sixteen for HM3D / HSSD, as before the MP3D categories existed)
+        self._max_category = num_channels(cfg) - CATEGORY_OFFSET
         self._slots = [_Slot() for _ in range(int(num_envs))]
         self._collided = np.zeros(len(self._slots), dtype=np.bool_)
 
@@ -143,6 +149,7 @@ class HabitatEnv:
         slot.sim.get_agent(0).controls.move_filter_fn = partial(self._filter_step, slot.sim.pathfinder)
         slot.scene = scene_id
         slot.lookup, slot.boxes = _semantic_tables(slot.sim.semantic_scene)
+        slot.lookup = np.where(slot.lookup <= self._max_category, slot.lookup, 0).astype(np.int32)
         slot.boxes.update(_rigid_object_boxes(slot.sim))
 
     # ------------------------------------------------------------------ BatchedEnv
