@@ -3,8 +3,9 @@
 Sampling follows habitat-lab's generator conventions (habitat/datasets/pointnav/
 pointnav_generator.py ``is_compatible_episode``, used for the ObjectNav datasets too):
 
-* goal category: one of HM3D's six goal categories present in the scene, uniformly; the goals
-  are all instances of it in the scene;
+* goal category: one of HM3D's six goal categories present in the scene (and of the
+  ``dataset.extra_categories`` the homes then hold, e.g. MP3D's ``cushion``), uniformly; the
+  goals are all instances of it in the scene;
 * view points: traversible cells (agent disc of ``sim.agent_radius_m`` fits) within
   ``VIEW_POINT_DIST_M`` of the object's footprint, on a ``VIEW_POINT_STRIDE``-cell lattice
   (10 cm: every point of that region is within 0.071 m of a view point), from which the object
@@ -20,7 +21,8 @@ pointnav_generator.py ``is_compatible_episode``, used for the ObjectNav datasets
 * start rotation: a uniformly random yaw quaternion about +y.
 
 Scene ``k`` of seed ``S`` is ``seed{S}/scene_{k:04d}.npz`` under ``scenes_dir`` (its
-``scene_id``), generated from ``SeedSequence([S, k])``; episodes from ``SeedSequence([S, k, 1])``.
+``scene_id``; ``seed{S}+cushion/...`` with extra categories), generated from
+``SeedSequence([S, k])``; episodes from ``SeedSequence([S, k, 1])``.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from objnav_jax.categories import GOAL_CATEGORIES
+from objnav_jax.categories import GOAL_CATEGORIES, category_list
 from objnav_jax.config import Config
 from objnav_jax.sim.episodes import write_episodes
 from objnav_jax.sim.procedural import ground_truth as gt
@@ -57,8 +59,9 @@ _CANDIDATES = 4096  # start cells tried per episode
 GENERATOR_VERSION = 5  # bump when scenes or episodes change for the same seed (5: geodesics on 1.25 cm)
 
 
-def scene_id(seed: int, k: int) -> str:
-    return f"seed{seed}/scene_{k:04d}.npz"
+def scene_id(seed: int, k: int, extra: tuple[str, ...] = ()) -> str:
+    """The scene file of home ``k`` of ``seed`` (with the ``extra`` categories), under scenes_dir."""
+    return f"seed{seed}{''.join('+' + c for c in extra)}/scene_{k:04d}.npz"
 
 
 def scene_seed(seed: int, k: int) -> int:
@@ -107,12 +110,14 @@ def _start_cells(scene: Scene) -> np.ndarray:
 
 
 def sample_episodes(scene: Scene, sid: str, count: int, radius_m: float, rng: np.random.Generator,
-                    id_offset: int = 0, eye_height_m: float = 0.88, fields: FieldCache | None = None) -> list[Episode]:
-    """``count`` episodes in ``scene`` (fewer only if no goal category admits a start); the
-    geodesic fields go through ``fields`` (left on disk for the evaluation's ground truth)."""
+                    id_offset: int = 0, eye_height_m: float = 0.88, fields: FieldCache | None = None,
+                    goal_categories: tuple[str, ...] = GOAL_CATEGORIES) -> list[Episode]:
+    """``count`` episodes in ``scene`` (fewer only if no goal category admits a start) for the
+    ``goal_categories`` it holds; the geodesic fields go through ``fields`` (left on disk for the
+    evaluation's ground truth)."""
     fields = fields or FieldCache(None)
     trav = gt.traversible(scene, radius_m)
-    present = [c for c in GOAL_CATEGORIES if any(o.category == c for o in scene.objects)]
+    present = [c for c in goal_categories if any(o.category == c for o in scene.objects)]
     cache: dict[str, tuple] = {}
     free = _start_cells(scene)
     episodes: list[Episode] = []
@@ -172,7 +177,7 @@ def generate_dataset(cfg: Config, num_scenes: int, per_scene: int, seed: int, ou
     scenes_dir = Path(cfg.sim.scenes_dir)
     episodes: list[Episode] = []
     for k in range(num_scenes):
-        sid = scene_id(seed, k)
+        sid = scene_id(seed, k, category_list(cfg.dataset.extra_categories))
         scene, found = scene_with_episodes(cfg, seed, k, per_scene, sid, id_offset=len(episodes))
         save_scene(scenes_dir / sid, scene, GENERATOR_VERSION)  # always: a file left by another generator must not survive
         episodes += found
@@ -182,24 +187,29 @@ def generate_dataset(cfg: Config, num_scenes: int, per_scene: int, seed: int, ou
 def scene_with_episodes(cfg: Config, seed: int, k: int, per_scene: int, sid: str,
                         id_offset: int = 0) -> tuple[Scene, list[Episode]]:
     """Scene ``k`` of ``seed`` and its ``per_scene`` episodes, which name it ``sid``
-    (deterministic in ``seed`` and ``k``; episode ids count from ``id_offset``)."""
-    scene = generate_scene(scene_seed(seed, k))
+    (deterministic in ``seed``, ``k`` and ``dataset.extra_categories``; episode ids count from
+    ``id_offset``)."""
+    extra = category_list(cfg.dataset.extra_categories)
+    scene = generate_scene(scene_seed(seed, k), extra)
     rng = np.random.default_rng(np.random.SeedSequence([seed, k, 1]))
     fields = FieldCache(cache_dir(cfg.sim.ground_truth_cache, "ground_truth"))
     return scene, sample_episodes(scene, sid, per_scene, cfg.sim.agent_radius_m, rng, id_offset=id_offset,
-                                  eye_height_m=cfg.sim.camera_height_m, fields=fields)
+                                  eye_height_m=cfg.sim.camera_height_m, fields=fields,
+                                  goal_categories=GOAL_CATEGORIES + extra)
 
 
 def ensure_dataset(cfg: Config) -> Path:
     """The episode file of ``cfg.dataset`` (num_scenes x episodes_per_scene, seed), generated
     once into ``<sim.scenes_dir>/episodes/<key>/episodes.json.gz`` beside its scenes."""
     d = cfg.dataset
+    extra = category_list(cfg.dataset.extra_categories)
     params = (f"{d.seed}-{d.num_scenes}-{d.episodes_per_scene}-{cfg.sim.agent_radius_m}-{cfg.sim.camera_height_m}-"
-              f"{GENERATOR_VERSION}-{FORMAT_VERSION}")
-    key = f"seed{d.seed}_k{d.num_scenes}_m{d.episodes_per_scene}_" + hashlib.sha1(params.encode()).hexdigest()[:8]
+              f"{GENERATOR_VERSION}-{FORMAT_VERSION}" + "".join("+" + c for c in extra))  # the same key without extras
+    key = (f"seed{d.seed}{''.join('+' + c for c in extra)}_k{d.num_scenes}_m{d.episodes_per_scene}_"
+           + hashlib.sha1(params.encode()).hexdigest()[:8])
     out = Path(cfg.sim.scenes_dir) / "episodes" / key / "episodes.json.gz"
     # a scene file another generator version wrote (e.g. another checkout's run) means regenerate
-    scenes_ok = all(scene_generator_version(Path(cfg.sim.scenes_dir) / scene_id(d.seed, k)) == GENERATOR_VERSION
+    scenes_ok = all(scene_generator_version(Path(cfg.sim.scenes_dir) / scene_id(d.seed, k, extra)) == GENERATOR_VERSION
                     for k in range(d.num_scenes))
     if not (out.is_file() and scenes_ok):
         generate_dataset(cfg, d.num_scenes, d.episodes_per_scene, d.seed, out)

@@ -5,6 +5,10 @@ coffee table, dining table + chairs, desk + chair + bookshelf, ...), plus low un
 clutter; then furniture is removed until passages at least ``2 * PASSAGE_RADIUS_M`` wide reach
 every room and doorway approach. :func:`furnish` draws from the generator's random stream after
 the layout (:func:`objnav_jax.sim.procedural.layout.lay_out`).
+
+Categories beyond the sixteen (``EXTRA_SPECS``, e.g. MP3D's ``cushion``) are placed only when
+asked for (``dataset.extra_categories``), after every room's own furniture and clutter, so the
+homes without them draw the same stream and stay the same.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from scipy import ndimage
 from objnav_jax.categories import CATEGORY_TO_ID
 from objnav_jax.sim.procedural.scene_types import CEILING_M, CELL_M, Room, SceneObject, disc_mask
 
-__all__ = ["CATEGORY_SPECS", "PASSAGE_RADIUS_M", "furnish"]
+__all__ = ["CATEGORY_SPECS", "EXTRA_ROOMS", "EXTRA_SPECS", "PASSAGE_RADIUS_M", "furnish"]
 
 # Furniture is removed until a disc of this radius reaches every room and doorway approach:
 # passages at least 0.6 m wide, as in real homes (an agent of 0.18 m squeezing through 0.4 m
@@ -43,18 +47,38 @@ CATEGORY_SPECS: dict[str, tuple[tuple[float, float], tuple[float, float], float]
     "bookshelf": ((0.8, 1.2), (0.3, 0.4), 1.9),
     "wardrobe": ((1.0, 1.8), (0.55, 0.6), 2.0),
 }
+# categories beyond the sixteen the homes can hold, same layout: floor cushions (poufs)
+EXTRA_SPECS: dict[str, tuple[tuple[float, float], tuple[float, float], float]] = {
+    "cushion": ((0.4, 0.55), (0.4, 0.55), 0.35),
+}
+# room type -> (extra category, how many: uniform in [lo, hi]) placed against its walls
+EXTRA_ROOMS: dict[str, tuple[tuple[str, int, int], ...]] = {
+    "living_room": (("cushion", 1, 2),),
+    "bedroom": (("cushion", 0, 1),),
+    "office": (("cushion", 0, 1),),
+}
 COFFEE_TABLE = ((0.9, 1.1), (0.5, 0.6), 0.45)
 CLUTTER = ((0.2, 0.4), (0.2, 0.4), 0.3)
 
 
 def furnish(rng: np.random.Generator, height: np.ndarray, category: np.ndarray, instance: np.ndarray,
-            rooms: tuple[Room, ...], keep_free: np.ndarray) -> tuple[SceneObject, ...]:
+            rooms: tuple[Room, ...], keep_free: np.ndarray, extra: tuple[str, ...] = ()) -> tuple[SceneObject, ...]:
     """Furnish every room in place (``height``, ``category``, ``instance``; nothing on
-    ``keep_free``), keep the passages open, and return the kept objects (instance ids 1..n)."""
+    ``keep_free``), then the ``extra`` categories (names of ``EXTRA_SPECS``) by ``EXTRA_ROOMS``;
+    keep the passages open, and return the kept objects (instance ids 1..n)."""
     placer = _Placer(rng, height, category, instance, keep_free)
     for room in rooms:
         _furnish(placer, room)
+    for room in rooms if extra else ():
+        for name, lo, hi in EXTRA_ROOMS.get(room.type, ()):
+            if name in extra:
+                for _ in range(int(rng.integers(lo, hi + 1))):
+                    placer.against_wall(room, name)
     return _keep_connected(height, category, instance, rooms, keep_free, placer.objects)
+
+
+def _spec(name: str):
+    return CATEGORY_SPECS[name] if name in CATEGORY_SPECS else EXTRA_SPECS[name]
 
 
 class _Placer:
@@ -78,7 +102,7 @@ class _Placer:
             return None
         if not self._free(r0, r1, c0, c1, margin):
             return None
-        h = (spec or CATEGORY_SPECS[name])[2] if name != "clutter" else CLUTTER[2]
+        h = (spec or _spec(name))[2] if name != "clutter" else CLUTTER[2]
         h = float(np.float32(round(h * self.rng.uniform(0.9, 1.1), 2)))  # whole centimetres
         cat = 0 if name == "clutter" else CATEGORY_TO_ID["table" if name == "coffee_table" else name]
         inst = 0 if name == "clutter" else len(self.objects) + 1
@@ -92,7 +116,7 @@ class _Placer:
         return obj
 
     def _dims(self, name):
-        spec = COFFEE_TABLE if name == "coffee_table" else CLUTTER if name == "clutter" else CATEGORY_SPECS[name]
+        spec = COFFEE_TABLE if name == "coffee_table" else CLUTTER if name == "clutter" else _spec(name)
         length = int(round(self.rng.uniform(*spec[0]) / CELL_M))
         depth = int(round(self.rng.uniform(*spec[1]) / CELL_M))
         return length, depth, spec

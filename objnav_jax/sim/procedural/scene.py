@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from objnav_jax.sim.procedural.furniture import CATEGORY_SPECS, PASSAGE_RADIUS_M, furnish
+from objnav_jax.sim.procedural.furniture import CATEGORY_SPECS, EXTRA_SPECS, PASSAGE_RADIUS_M, furnish
 from objnav_jax.sim.procedural.layout import (
     MAX_AREA_M2, MAX_ROOMS, MIN_AREA_M2, MIN_ROOMS, SOCIAL_ROOM_TYPES, lay_out,
 )
@@ -27,6 +27,7 @@ from objnav_jax.sim.procedural.scene_types import (
 __all__ = [
     "CATEGORY_SPECS",
     "CELL_M",
+    "EXTRA_SPECS",
     "CEILING_M",
     "GRID_CELLS",
     "MAX_AREA_M2",
@@ -48,11 +49,12 @@ __all__ = [
 ]
 
 
-def generate_scene(seed: int) -> Scene:
-    """A deterministic apartment for ``seed`` (same seed, same arrays and metadata)."""
+def generate_scene(seed: int, extra: tuple[str, ...] = ()) -> Scene:
+    """A deterministic apartment for ``seed`` (same seed, same arrays and metadata), also holding
+    the ``extra`` categories (names of ``EXTRA_SPECS``; without them, the same home as ever)."""
     rng = np.random.default_rng(seed)
     height, room_map, rooms, keep_free = lay_out(rng)
     category = np.zeros((GRID_CELLS, GRID_CELLS), dtype=np.int32)
     instance = np.zeros((GRID_CELLS, GRID_CELLS), dtype=np.int32)
-    objects = furnish(rng, height, category, instance, rooms, keep_free)
+    objects = furnish(rng, height, category, instance, rooms, keep_free, tuple(extra))
     return Scene(height, category, instance, room_map, rooms, objects, int(seed))
