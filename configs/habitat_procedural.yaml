@@ -31,7 +31,7 @@ dataset:
 map:
   size_cells: 600
   resolution_m: 0.05
-  num_channels: 20
+  num_channels: auto    # 4 + the category ids the goals need: 20 (22 with dataset.extra_categories=cushion)
   value_decay: 0.1
 agent:
   selector: nearest

@@ -26,7 +26,7 @@ dataset:
 map:
   size_cells: 600       # 600 x 600 cells of 5 cm = 30 m x 30 m
   resolution_m: 0.05
-  num_channels: 20
+  num_channels: auto    # 4 + the categories the goals need: 30 (MP3D's 21 goal categories, ids up to 26)
   value_decay: 0.1      # d in V_{t+1} = cos_sim + (1 - d) V_t
 agent:
   selector: vlm         # the paper: the VLM picks the next frontier

@@ -22,7 +22,7 @@ dataset:
 map:
   size_cells: 600       # 600 x 600 cells of 5 cm = 30 m x 30 m
   resolution_m: 0.05
-  num_channels: 20
+  num_channels: auto    # 4 + the category ids the goals need: 20 (22 with dataset.extra_categories=cushion)
   value_decay: 0.1      # d in V_{t+1} = cos_sim + (1 - d) V_t
 agent:
   selector: value

@@ -142,7 +142,7 @@ class BatchAgent:
             raise ValueError(f"agent.selector={self.info.name} needs each episode's ground truth")
         for j, (slot, ep) in enumerate(zip(slots, episodes)):
             salt, category = episode_salt(ep), our_category(ep.object_category)
-            self.carries[slot] = _init_carry(self.params, jnp.int32(target_channel(category)))
+            self.carries[slot] = _init_carry(self.params, jnp.int32(target_channel(category, self.spec.num_channels)))
             self.slots[slot] = _Episode(ep, category, salt, np.random.default_rng([self.cfg.agent.seed, salt]))
             if truths is not None:
                 self.inputs[slot] = jax.tree.map(jnp.asarray, truths[j])

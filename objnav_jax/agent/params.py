@@ -78,10 +78,15 @@ def our_category(category: str) -> str:
     return ALL_CATEGORIES[found - 1]
 
 
-def target_channel(category: str) -> int:
+def target_channel(category: str, num_channels: int | None = None) -> int:
     """The map channel of an episode's goal category (any spelling :func:`our_category` takes):
-    ``CATEGORY_OFFSET + id - 1`` (cushion, id 18: channel 21; preflight checks it is below C)."""
-    return CATEGORY_OFFSET + category_id(our_category(category)) - 1
+    ``CATEGORY_OFFSET + id - 1`` (cushion, id 18: channel 21). EpisodeError where it is not below
+    ``num_channels`` (a map without it: the episode could never see its target)."""
+    channel = CATEGORY_OFFSET + category_id(our_category(category)) - 1
+    if num_channels is not None and channel >= num_channels:
+        raise EpisodeError(f"episode category {category!r} needs map channel {channel}, beyond "
+                           f"map.num_channels={num_channels} (map.num_channels: auto maps it)")
+    return channel
 
 
 def episode_salt(ep: Episode) -> int:
