@@ -80,3 +80,66 @@ def test_the_model_selectors_preflight_from_outside_the_repository(episodes_file
         cfg = load_config(REPO / "configs" / "selectors" / f"{name}.yaml",
                           [f"dataset.path={episodes_file}", f"sim.scenes_dir={episodes_file.parent / 'scenes'}"])
         assert len(preflight(cfg)) == 4
+
+
+# ------------------------------------------------------------------ goal categories (issue 27)
+
+
+@pytest.fixture(scope="module")
+def odd_categories(episodes_file, tmp_path_factory) -> Path:
+    """The four episodes with episode 1 asking for 'spaceship' (no category of ours) and
+    episode 2 for 'cushion' (MP3D's, id 18: channel 21)."""
+    import dataclasses
+
+    from objnav_jax.sim.episodes import read_episodes, write_episodes
+
+    eps = read_episodes(episodes_file)
+    eps[1] = dataclasses.replace(eps[1], object_category="spaceship")
+    eps[2] = dataclasses.replace(eps[2], object_category="cushion")
+    return write_episodes(tmp_path_factory.mktemp("odd") / "odd.json.gz", eps)
+
+
+def test_an_unmapped_goal_category_is_one_line_naming_it_and_the_file(odd_categories, episodes_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert _eval(out, f"dataset.path={odd_categories}", f"sim.scenes_dir={episodes_file.parent / 'scenes'}") == 2
+    line = _one_line(capsys)
+    assert str(odd_categories) in line and "'spaceship' (1 episode(s): none of objnav-jax's categories)" in line
+    assert "cushion" not in line  # auto gives the map cushion's channel
+    assert not out.exists()
+
+
+def test_a_map_too_narrow_for_a_goal_category_is_one_line_too(odd_categories, episodes_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert _eval(out, f"dataset.path={odd_categories}", f"sim.scenes_dir={episodes_file.parent / 'scenes'}",
+                 "map.num_channels=20", "dataset.unmapped_categories=error") == 2
+    line = _one_line(capsys)
+    assert "'cushion' (1 episode(s): category id 18, beyond map.num_channels=20 (auto: 22))" in line
+    assert not out.exists()
+
+
+def test_skip_drops_the_unmapped_episodes_and_says_how_many(odd_categories, episodes_file, tmp_path, capsys):
+    import json
+
+    import yaml
+
+    out = tmp_path / "out"
+    assert _eval(out, f"dataset.path={odd_categories}", f"sim.scenes_dir={episodes_file.parent / 'scenes'}",
+                 "dataset.unmapped_categories=skip") == 0
+    assert "dropped 1 of 4 episodes" in capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["unmapped_categories"]["skipped_episodes"] == 1
+    assert summary["unmapped_categories"]["by_category"] == {"spaceship": 1}
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert "spaceship" not in {r["object_category"] for r in records} and len(records) == 3
+    # the run's map was resolved from the dataset: 4 + cushion's id 18
+    assert yaml.safe_load((out / "config.yaml").read_text())["map"]["num_channels"] == 22
+
+
+def test_auto_channels_follow_the_whole_dataset_not_max_episodes(odd_categories, episodes_file):
+    from objnav_jax.eval.preflight import prepare
+
+    base = [f"dataset.path={odd_categories}", f"sim.scenes_dir={episodes_file.parent / 'scenes'}",
+            "dataset.unmapped_categories=skip"]
+    assert prepare(load_config(None, base + ["dataset.max_episodes=1"])).cfg.map.num_channels == 22
+    assert prepare(load_config(None, [f"dataset.path={episodes_file}",
+                                      f"sim.scenes_dir={episodes_file.parent / 'scenes'}"])).cfg.map.num_channels == 20

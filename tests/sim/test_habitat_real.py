@@ -246,3 +246,42 @@ def test_exported_homes_render_without_holes(homes) -> None:
         assert holes == 0
     finally:
         env.close()
+
+
+@pytest.fixture(scope="module")
+def cushion_home(tmp_path_factory) -> Path:
+    """One exported home that also holds floor cushions (``dataset.extra_categories=cushion``):
+    its ``.semantic.txt`` names them ``cushion``, as MP3D's mpcat40 does; 3 of its 8 episodes
+    ask for one."""
+    base = load_config(REPO / "configs" / "procedural.yaml", ["dataset.extra_categories=cushion"])
+    return export_habitat_dataset(base, 1, 8, 5, tmp_path_factory.mktemp("cushions"), progress=False)
+
+
+def _cushion_labels(env, episode) -> np.ndarray:
+    """The semantic labels of the first goal cushion's pixels, looking around from its first view point."""
+    labels = []
+    goal = episode.goals[0]
+    for k in range(8):
+        env.reset_slots([0], [replace(episode, start_position=goal.view_points[0],
+                                      start_rotation=tuple(yaw_quaternion(k * math.pi / 4)))])
+        obs = env.observe()
+        labels.append(obs.semantic[0][obs.instance[0] == int(goal.object_id)])
+    return np.concatenate(labels)
+
+
+def test_an_mp3d_goal_category_is_labelled_with_its_id_on_the_real_simulator(cushion_home) -> None:
+    """MP3D's ``cushion`` (category id 18): with ``map.num_channels: auto`` (4 + 18 from the
+    episode file's goal categories) habitat-sim's cushion pixels read 18; with 20 channels,
+    as HM3D runs keep, they read 0 as before the category existed."""
+    episode = next(e for e in read_episodes(cushion_home) if e.object_category == "cushion")
+    from objnav_jax.agent.map_config import map_spec
+
+    wide_cfg = _cfg(cushion_home, "sim.width=160", "sim.height=120")
+    assert wide_cfg.map.num_channels == "auto" and map_spec(wide_cfg).num_channels == 22
+    for cfg, want in ((wide_cfg, 18), (_cfg(cushion_home, "sim.width=160", "sim.height=120", "map.num_channels=20"), 0)):
+        env = make_env(cfg, 1)
+        try:
+            labels = _cushion_labels(env, episode)
+        finally:
+            env.close()
+        assert labels.size > 50 and set(np.unique(labels).tolist()) == {want}, (want, np.unique(labels))
