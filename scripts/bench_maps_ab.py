@@ -12,6 +12,8 @@ Ops at ``--batches`` (default 1, 8, 32), jitted, after two warm-up calls, median
 random 600 x 600 masks), ``geodesic`` (batched_geodesic_distance on random 600 x 600 grids with a
 point goal). Both trees must have the public objnav_jax.maps surface of these names. Pin the
 probes to one core with ``--cpu 1`` (``taskset``) for figures less disturbed by other jobs.
+``--channels`` sets the maps' C for the fuse ops (default 20, HM3D's: 4 + 16 categories; MP3D's
+21 goal categories need 30), with semantic ids drawn from 0..C-4.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ assert maps.__file__.startswith(sys.argv[1]), maps.__file__
 batches = [int(b) for b in sys.argv[2].split(",")]
 ops = sys.argv[3].split(",")
 repeats = int(sys.argv[4])
+channels = int(sys.argv[5])
 out, digest = {}, {}
 
 def timed(name, f):
@@ -49,9 +52,9 @@ for b in batches:
     for op, (w, h) in (("fuse", (640, 480)), ("fuse160", (160, 120))):
         if op not in ops:
             continue
-        spec = maps.MapSpec(width=w, height=h)
+        spec = maps.MapSpec(width=w, height=h, num_channels=channels)
         depth = jnp.asarray(rng.uniform(0.5, 5.0, (b, h, w)).astype(np.float32))
-        sem = jnp.asarray(rng.integers(0, 17, (b, h, w)).astype(np.int32))
+        sem = jnp.asarray(rng.integers(0, channels - 3, (b, h, w)).astype(np.int32))
         pose = jnp.asarray(np.c_[rng.uniform(-2, 2, (b, 2)), rng.uniform(-3, 3, b)].astype(np.float32))
         state = [jax.vmap(lambda _: maps.init_map(spec))(jnp.arange(b))]
         def fuse(spec=spec, depth=depth, sem=sem, pose=pose, state=state):
@@ -74,7 +77,7 @@ print(json.dumps({"seconds": out, "digest": digest}))
 
 def _probe(tree: Path, args) -> dict:
     cmd = [sys.executable, "-c", PROBE, str(tree.resolve()), ",".join(map(str, args.batches)), ",".join(args.ops),
-           str(args.repeats)]
+           str(args.repeats), str(args.channels)]
     if args.cpu is not None:
         cmd = ["taskset", "-c", str(args.cpu), *cmd]
     env = dict(os.environ, OMP_NUM_THREADS="1")
@@ -91,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ops", nargs="+", default=["fuse", "fuse160", "frontiers", "geodesic"])
     p.add_argument("--repeats", type=int, default=5, help="timed calls per op and probe (median)")
     p.add_argument("--cpu", type=int, help="pin the probes to this core (taskset)")
+    p.add_argument("--channels", type=int, default=20, help="map channels C of the fuse ops (4 + categories)")
     p.add_argument("--json", required=True)
     args = p.parse_args(argv)
     pairs, digests = [], {}
@@ -103,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(pairs[-1]), flush=True)
     ops = list(pairs[0]["a"])
     result = {
-        "a": str(args.a), "b": str(args.b), "cpu": args.cpu, "repeats": args.repeats, "pairs": pairs,
+        "a": str(args.a), "b": str(args.b), "cpu": args.cpu, "repeats": args.repeats, "channels": args.channels,
+        "pairs": pairs,
         "median_s": {op: {"a": float(np.median([q["a"][op] for q in pairs])),
                           "b": float(np.median([q["b"][op] for q in pairs]))} for op in ops},
         "median_ratio_b_over_a": {op: float(np.median([q["b"][op] / q["a"][op] for q in pairs])) for op in ops},
