@@ -481,9 +481,8 @@ def _check_consistency(cfg: Config, where: str) -> None:
     if cfg.map.num_channels != "auto" and cfg.map.num_channels < 4 + 1:
         raise ConfigError(f"{where}: map.num_channels must leave room for categories")
     if cfg.dataset.extra_categories:
-        from objnav_jax.sim.procedural.furniture import EXTRA_SPECS
-
         from objnav_jax.categories import category_list
+        from objnav_jax.sim.procedural.furniture import EXTRA_SPECS
 
         bad = [c for c in category_list(cfg.dataset.extra_categories) if c not in EXTRA_SPECS]
         if bad:

@@ -31,7 +31,7 @@ from objnav_jax.config import Config
 from objnav_jax.errors import UserError
 from objnav_jax.sim.types import Episode
 
-__all__ = ["Prepared", "prepare", "preflight", "unmapped_categories"]
+__all__ = ["Prepared", "preflight", "prepare", "unmapped_categories"]
 
 
 class Prepared(NamedTuple):

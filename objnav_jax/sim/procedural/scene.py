@@ -26,9 +26,9 @@ from objnav_jax.sim.procedural.scene_types import (
 
 __all__ = [
     "CATEGORY_SPECS",
+    "CEILING_M",
     "CELL_M",
     "EXTRA_SPECS",
-    "CEILING_M",
     "GRID_CELLS",
     "MAX_AREA_M2",
     "MAX_ROOMS",
