@@ -13,7 +13,8 @@ random 600 x 600 masks), ``geodesic`` (batched_geodesic_distance on random 600 x
 point goal). Both trees must have the public objnav_jax.maps surface of these names. Pin the
 probes to one core with ``--cpu 1`` (``taskset``) for figures less disturbed by other jobs.
 ``--channels`` sets the maps' C for the fuse ops (default 20, HM3D's: 4 + 16 categories; MP3D's
-21 goal categories need 30), with semantic ids drawn from 0..C-4.
+21 goal categories need 30), with semantic ids drawn from 0..C-4; ``--channels-b`` gives B
+another C (``--a . --b . --channels 20 --channels-b 30``: what 30 channels cost in one tree).
 """
 
 from __future__ import annotations
@@ -75,9 +76,9 @@ print(json.dumps({"seconds": out, "digest": digest}))
 '''
 
 
-def _probe(tree: Path, args) -> dict:
+def _probe(tree: Path, args, channels: int) -> dict:
     cmd = [sys.executable, "-c", PROBE, str(tree.resolve()), ",".join(map(str, args.batches)), ",".join(args.ops),
-           str(args.repeats), str(args.channels)]
+           str(args.repeats), str(channels)]
     if args.cpu is not None:
         cmd = ["taskset", "-c", str(args.cpu), *cmd]
     env = dict(os.environ, OMP_NUM_THREADS="1")
@@ -95,12 +96,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=5, help="timed calls per op and probe (median)")
     p.add_argument("--cpu", type=int, help="pin the probes to this core (taskset)")
     p.add_argument("--channels", type=int, default=20, help="map channels C of the fuse ops (4 + categories)")
+    p.add_argument("--channels-b", type=int, help="B's map channels (default: --channels)")
     p.add_argument("--json", required=True)
     args = p.parse_args(argv)
+    channels_b = args.channels if args.channels_b is None else args.channels_b
     pairs, digests = [], {}
     for k in range(args.pairs):
-        first, second = (args.a, args.b) if k % 2 == 0 else (args.b, args.a)  # alternate who goes first
-        r1, r2 = _probe(first, args), _probe(second, args)
+        runs = ((args.a, args.channels), (args.b, channels_b))
+        first, second = runs if k % 2 == 0 else runs[::-1]  # alternate who goes first
+        r1, r2 = _probe(*first, args), _probe(*second, args)
         a, b = (r1, r2) if k % 2 == 0 else (r2, r1)
         pairs.append({"a": a["seconds"], "b": b["seconds"], "load_average_1m": os.getloadavg()[0]})
         digests = {"a": a["digest"], "b": b["digest"]}
@@ -108,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     ops = list(pairs[0]["a"])
     result = {
         "a": str(args.a), "b": str(args.b), "cpu": args.cpu, "repeats": args.repeats, "channels": args.channels,
-        "pairs": pairs,
+        "channels_b": channels_b, "pairs": pairs,
         "median_s": {op: {"a": float(np.median([q["a"][op] for q in pairs])),
                           "b": float(np.median([q["b"][op] for q in pairs]))} for op in ops},
         "median_ratio_b_over_a": {op: float(np.median([q["b"][op] / q["a"][op] for q in pairs])) for op in ops},
