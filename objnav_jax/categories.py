@@ -31,6 +31,7 @@ __all__ = [
     "category_for_name",
     "category_id",
     "category_list",
+    "channels_for",
     "normalize_name",
 ]
 
@@ -112,6 +113,13 @@ def category_id(name: str) -> int:
 def category_list(text: str) -> tuple[str, ...]:
     """Names of a comma-separated list (``dataset.extra_categories``), stripped, empties dropped."""
     return tuple(c.strip() for c in text.split(",") if c.strip())
+
+
+def channels_for(categories) -> int:
+    """Map channels C of ``map.num_channels: auto`` for goal categories (any spelling): 4 (the
+    map's non-category channels, ``objnav_jax.maps.CATEGORY_OFFSET``) + the highest category id
+    among them and the built-in sixteen; names that map to nothing are left out."""
+    return 4 + max([NUM_CATEGORIES, *(category_for_name(c) for c in categories)])
 
 
 # ---------------------------------------------------------------------------------- names

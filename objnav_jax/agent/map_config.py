@@ -2,45 +2,21 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from functools import lru_cache
-from pathlib import Path
-
-from objnav_jax.categories import NUM_CATEGORIES, category_for_name, category_list
+from objnav_jax.categories import category_list, channels_for
 from objnav_jax.config import Config, ConfigError
-from objnav_jax.maps import CATEGORY_OFFSET, MapInputError, MapSpec, PlannerParams
+from objnav_jax.maps import MapInputError, MapSpec, PlannerParams
 
-__all__ = ["channels_for", "map_spec", "num_channels", "planner_params"]
-
-
-def channels_for(categories: Iterable[str]) -> int:
-    """C of ``map.num_channels: auto`` for goal categories (any spelling): 4 + the highest category
-    id among them and the built-in sixteen (ids of categories that map to nothing are ignored)."""
-    return CATEGORY_OFFSET + max([NUM_CATEGORIES, *(category_for_name(c) for c in categories)])
-
-
-@lru_cache(maxsize=8)
-def _file_channels(path: str, mtime_ns: int, size: int) -> int:
-    from objnav_jax.sim.episodes import read_episodes
-
-    return channels_for({ep.object_category for ep in read_episodes(path)})
+__all__ = ["map_spec", "num_channels", "planner_params"]
 
 
 def num_channels(cfg: Config) -> int:
-    """C of ``cfg``: ``map.num_channels``, or for ``auto`` :func:`channels_for` the dataset's goal
-    categories: the episode file's (read once per process), the built-in homes' from the config.
-    A run resolves it once in preflight (``objnav_jax.eval.preflight.prepare``); this is the same
-    number where a config reaches the agent unresolved (a worker, a script)."""
+    """C of ``cfg``: ``map.num_channels``; ``auto`` is resolved from the dataset by the
+    evaluators before an agent is built (``objnav_jax.eval.preflight.prepare``, and
+    ``BatchEvaluator`` through ``objnav_jax.sim.dataset_num_channels``); left unresolved (a
+    script building an agent directly) it is the built-in homes' count: 4 + the sixteen and
+    ``dataset.extra_categories``."""
     c = cfg.map.num_channels
-    if c != "auto":
-        return int(c)
-    if not cfg.dataset.path:
-        return channels_for(category_list(cfg.dataset.extra_categories))
-    try:
-        st = Path(cfg.dataset.path).stat()
-    except OSError:
-        return channels_for(())
-    return _file_channels(str(cfg.dataset.path), st.st_mtime_ns, st.st_size)
+    return int(c) if c != "auto" else channels_for(category_list(cfg.dataset.extra_categories))
 
 
 def map_spec(cfg: Config) -> MapSpec:

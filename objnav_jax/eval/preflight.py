@@ -106,22 +106,22 @@ def unmapped_categories(episodes: list[Episode], num_channels: int) -> dict[str,
     """goal category -> why it has no channel in a map of ``num_channels`` channels (none of
     ours, or an id beyond the map's category channels), for the episodes' categories."""
     from objnav_jax.categories import category_for_name
-    from objnav_jax.maps import CATEGORY_OFFSET
+    from objnav_jax.maps import CATEGORY_OFFSET as offset
 
     out = {}
     for name in dict.fromkeys(ep.object_category for ep in episodes):
         found = category_for_name(name)
         if not found:
             out[name] = "none of objnav-jax's categories"
-        elif found > num_channels - CATEGORY_OFFSET:
-            out[name] = f"category id {found}, beyond map.num_channels={num_channels} (auto: {CATEGORY_OFFSET + found})"
+        elif found > num_channels - offset:
+            out[name] = f"category id {found}, beyond map.num_channels={num_channels} (auto: {offset + found})"
     return out
 
 
 def _resolve_categories(cfg: Config, episodes: list[Episode]) -> tuple[Config, list[Episode], dict[str, Any]]:
     """``map.num_channels`` resolved from the episodes' goal categories, the episodes whose
     category has a channel, and the summary's ``unmapped_categories`` entry (skip mode)."""
-    from objnav_jax.agent.map_config import channels_for
+    from objnav_jax.categories import channels_for
 
     channels = cfg.map.num_channels
     if channels == "auto":

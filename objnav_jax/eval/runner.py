@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +38,7 @@ from objnav_jax.eval.progress import RunProgress
 from objnav_jax.eval.records import episode_record, error_record, error_text
 from objnav_jax.eval.results import episode_key
 from objnav_jax.eval.summary import finish_run
-from objnav_jax.sim import make_env
+from objnav_jax.sim import dataset_num_channels, make_env
 from objnav_jax.sim.types import Episode
 
 __all__ = ["BatchEvaluator", "run_evaluation"]
@@ -71,6 +71,8 @@ class BatchEvaluator:
                  on_unstarted: Callable[[Episode], None] | None = None):
         from objnav_jax.agent.selectors import selector_info
 
+        if cfg.map.num_channels == "auto":  # run_evaluation resolved it; a worker or a test may not have
+            cfg = replace(cfg, map=replace(cfg.map, num_channels=dataset_num_channels(cfg)))
         self.cfg = cfg
         self.num_envs = int(num_envs or cfg.sim.num_envs)
         self.info = selector_info(cfg.agent.selector)

@@ -274,10 +274,10 @@ def test_an_mp3d_goal_category_is_labelled_with_its_id_on_the_real_simulator(cus
     episode file's goal categories) habitat-sim's cushion pixels read 18; with 20 channels,
     as HM3D runs keep, they read 0 as before the category existed."""
     episode = next(e for e in read_episodes(cushion_home) if e.object_category == "cushion")
-    from objnav_jax.agent.map_config import map_spec
+    from objnav_jax.sim import dataset_num_channels
 
     wide_cfg = _cfg(cushion_home, "sim.width=160", "sim.height=120")
-    assert wide_cfg.map.num_channels == "auto" and map_spec(wide_cfg).num_channels == 22
+    assert wide_cfg.map.num_channels == "auto" and dataset_num_channels(wide_cfg) == 22
     for cfg, want in ((wide_cfg, 18), (_cfg(cushion_home, "sim.width=160", "sim.height=120", "map.num_channels=20"), 0)):
         env = make_env(cfg, 1)
         try:

@@ -81,12 +81,12 @@ class HabitatEnv:
         self._quat = hs_common
         self._settings: HabitatSettings = habitat_settings(cfg)
         self._floor_gap_m = float(cfg.dataset.floor_height_m)
-        from objnav_jax.agent.map_config import num_channels
-        from objnav_jax.maps import CATEGORY_OFFSET
+        from objnav_jax.sim import dataset_num_channels
 
         # the semantic frames label only the categories the run's map has channels for (ids
-        # 1..C-4: the sixteen for HM3D / HSSD, as before the MP3D categories existed)
-        self._max_category = num_channels(cfg) - CATEGORY_OFFSET
+        # 1..C-4, C - 4 after the map's 4 other channels: the sixteen for HM3D / HSSD, as before
+        # the MP3D categories existed)
+        self._max_category = dataset_num_channels(cfg) - 4
         self._slots = [_Slot() for _ in range(int(num_envs))]
         self._collided = np.zeros(len(self._slots), dtype=np.bool_)
 
