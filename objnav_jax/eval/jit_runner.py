@@ -98,7 +98,8 @@ class JitRunner:
             tables=np.stack([r[1] for r in rows]),
             blocked=np.stack([r[2] for r in rows]),
             start=np.stack([r[3] for r in rows]),
-            channel=np.array([target_channel(ep.object_category) for ep in eps], np.int32),
+            channel=np.array([target_channel(ep.object_category, self.spec.step.spec.num_channels) for ep in eps],
+                             np.int32),
             salt=np.array([episode_salt(ep) for ep in eps], np.uint32),
             active=np.arange(self.chunk) < self.chunk - pad,
             truth=(np.stack([r[4].distance_field for r in rows]) if self.oracle
