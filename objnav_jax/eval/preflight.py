@@ -86,22 +86,6 @@ def _check_files(cfg: Config) -> None:
         raise UserError(f"vlm.model={model}: folder not found")
 
 
-def _check_descriptions(cfg: Config, episodes: list[Episode]) -> None:
-    """A model selector has a target description for every goal category it will be asked for."""
-    from objnav_jax.agent.params import our_category
-    from objnav_jax.agent.selectors import selector_info
-
-    if not selector_info(cfg.agent.selector).needs.models:
-        return
-    from objnav_jax.models.prompts import load_target_descriptions
-
-    have = load_target_descriptions(cfg.vlm.target_descriptions_file)
-    missing = sorted({our_category(ep.object_category) for ep in episodes} - set(have))
-    if missing:
-        raise UserError(f"{cfg.vlm.target_descriptions_file or 'the target descriptions'}: no description for "
-                        f"goal categories {', '.join(missing)} of {cfg.dataset.path or 'the built-in dataset'}")
-
-
 def unmapped_categories(episodes: list[Episode], num_channels: int) -> dict[str, str]:
     """goal category -> why it has no channel in a map of ``num_channels`` channels (none of
     ours, or an id beyond the map's category channels), for the episodes' categories."""
@@ -157,7 +141,6 @@ def prepare(cfg: Config) -> Prepared:
     # the channels come from the whole dataset, so a run's map does not depend on max_episodes
     episodes = load_episodes(dataclasses.replace(cfg, dataset=dataclasses.replace(cfg.dataset, max_episodes=0)))
     cfg, episodes, summary = _resolve_categories(cfg, episodes)
-    _check_descriptions(cfg, episodes)
     if cfg.dataset.max_episodes:
         episodes = episodes[: cfg.dataset.max_episodes]
     if not episodes:

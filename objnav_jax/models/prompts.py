@@ -35,6 +35,8 @@ __all__ = [
 
 PACKAGED_PROMPTS = Path(__file__).resolve().parent / "data" / "prompts.yaml"
 PACKAGED_TARGET_DESCRIPTIONS = Path(__file__).resolve().parent / "data" / "target_descriptions.yaml"
+# MP3D's extra goal categories (objnav_jax.categories.EXTRA_CATEGORIES), where a file lacks them
+PACKAGED_EXTRA_TARGET_DESCRIPTIONS = PACKAGED_TARGET_DESCRIPTIONS.with_name("target_descriptions_extra.yaml")
 
 # Placeholders each template may use.
 PLACEHOLDERS: dict[str, frozenset[str]] = {
@@ -101,7 +103,8 @@ def load_prompts(path: str | Path = "") -> Prompts:
 
 def load_target_descriptions(path: str | Path = "") -> dict[str, str]:
     """category -> T_target sentence (empty path: the package's); each of the sixteen
-    ``CATEGORIES`` must be present, the ``EXTRA_CATEGORIES`` (MP3D's) are kept where given."""
+    ``CATEGORIES`` must be present; the ``EXTRA_CATEGORIES`` (MP3D's) the file does not give come
+    from the package's ``target_descriptions_extra.yaml``."""
     p = Path(path) if str(path) else PACKAGED_TARGET_DESCRIPTIONS
     if not p.is_file():
         raise UserError(f"vlm.target_descriptions_file={path}: file not found")
@@ -114,7 +117,9 @@ def load_target_descriptions(path: str | Path = "") -> dict[str, str]:
     missing = [c for c in CATEGORIES if not isinstance(raw.get(c), str) or not raw[c].strip()]
     if missing:
         raise UserError(f"{path}: no description for {', '.join(missing)}")
-    return {c: raw[c].strip() for c in ALL_CATEGORIES if c in CATEGORIES or isinstance(raw.get(c), str) and raw[c].strip()}
+    extra = yaml.safe_load(PACKAGED_EXTRA_TARGET_DESCRIPTIONS.read_text())
+    given = {c: raw[c].strip() for c in ALL_CATEGORIES if isinstance(raw.get(c), str) and raw[c].strip()}
+    return {c: given.get(c) or extra[c].strip() for c in ALL_CATEGORIES}
 
 
 class TargetDescriptionCache:
