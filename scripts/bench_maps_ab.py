@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     for k in range(args.pairs):
         runs = ((args.a, args.channels), (args.b, channels_b))
         first, second = runs if k % 2 == 0 else runs[::-1]  # alternate who goes first
-        r1, r2 = _probe(*first, args), _probe(*second, args)
+        r1, r2 = _probe(first[0], args, first[1]), _probe(second[0], args, second[1])
         a, b = (r1, r2) if k % 2 == 0 else (r2, r1)
         pairs.append({"a": a["seconds"], "b": b["seconds"], "load_average_1m": os.getloadavg()[0]})
         digests = {"a": a["digest"], "b": b["digest"]}
