@@ -229,7 +229,10 @@ def test_hssd_lexicon() -> None:
     "name, category",
     [("tv_monitor", "tv_monitor"), ("TV", "tv_monitor"), ("couch", "sofa"), ("sofa", "sofa"),
      ("potted plant", "plant"), ("Potted_Plant", "plant"), ("night-stand", "nightstand"),
-     ("fridge", "refrigerator"), ("bookcase", "bookshelf"), ("chest_of_drawers", None), ("picture", None)],
+     ("fridge", "refrigerator"), ("bookcase", "bookshelf"), ("curtain", None), ("door", None),
+     # MP3D's goal categories beyond the sixteen (ids 17..26)
+     ("chest_of_drawers", "chest_of_drawers"), ("dresser", "chest_of_drawers"), ("picture", "picture"),
+     ("Gym Equipment", "gym_equipment")],
 )  # fmt: skip
 def test_documented_name_mapping(name: str, category: str | None) -> None:
     assert category_for_name(name) == (C[category] if category else 0)
