@@ -192,6 +192,17 @@ def test_mp3d_house() -> None:
         parse_mp3d_house("C 0 3\n", "x.house")
 
 
+def test_mp3d_house_labels_the_mp3d_goal_categories_beyond_the_sixteen() -> None:
+    """A raw ``pillow`` whose mpcat40 category is MP3D's goal ``cushion`` (mpcat40 index 8) reads
+    18, our cushion id; ``curtain`` (mpcat40 12, no goal category) stays 0."""
+    house = MP3D_HOUSE + "C 3 8 pillow 8 cushion 0 0 0 0 0\nC 4 12 curtain 12 curtain 0 0 0 0 0\n"
+    house += "O 4 0 3 1.0 0.5 1.0 1 0 0 0 1 0 0.2 0.2 0.1 0 0 0 0 0 0 0 0\n"
+    house += "O 5 0 4 2.0 1.0 0.0 1 0 0 0 1 0 0.5 1.0 0.1 0 0 0 0 0 0 0 0\n"
+    pairs = parse_mp3d_house(house, "2azQ1b91cZZ.house")
+    assert pairs[-2:] == [(4, "cushion"), (5, "curtain")]
+    assert category_lookup(pairs).tolist()[4:] == [C["cushion"], 0] and C["cushion"] == 18
+
+
 # category_mapping.tsv: tab-separated, empty columns allowed
 MP3D_CATEGORY_MAPPING = (
     "index\traw_category\tcategory\tcount\tnyuId\tnyu40id\teigen13id\tnyuClass\tnyu40class\teigen13class\t"
