@@ -12,6 +12,9 @@ Ops at ``--batches`` (default 1, 8, 32), jitted, after two warm-up calls, median
 random 600 x 600 masks), ``geodesic`` (batched_geodesic_distance on random 600 x 600 grids with a
 point goal). Both trees must have the public objnav_jax.maps surface of these names. Pin the
 probes to one core with ``--cpu 1`` (``taskset``) for figures less disturbed by other jobs.
+``--channels`` sets the maps' C for the fuse ops (default 20, HM3D's: 4 + 16 categories; MP3D's
+21 goal categories need 30), with semantic ids drawn from 0..C-4; ``--channels-b`` gives B
+another C (``--a . --b . --channels 20 --channels-b 30``: what 30 channels cost in one tree).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ assert maps.__file__.startswith(sys.argv[1]), maps.__file__
 batches = [int(b) for b in sys.argv[2].split(",")]
 ops = sys.argv[3].split(",")
 repeats = int(sys.argv[4])
+channels = int(sys.argv[5])
 out, digest = {}, {}
 
 def timed(name, f):
@@ -49,9 +53,9 @@ for b in batches:
     for op, (w, h) in (("fuse", (640, 480)), ("fuse160", (160, 120))):
         if op not in ops:
             continue
-        spec = maps.MapSpec(width=w, height=h)
+        spec = maps.MapSpec(width=w, height=h, num_channels=channels)
         depth = jnp.asarray(rng.uniform(0.5, 5.0, (b, h, w)).astype(np.float32))
-        sem = jnp.asarray(rng.integers(0, 17, (b, h, w)).astype(np.int32))
+        sem = jnp.asarray(rng.integers(0, channels - 3, (b, h, w)).astype(np.int32))
         pose = jnp.asarray(np.c_[rng.uniform(-2, 2, (b, 2)), rng.uniform(-3, 3, b)].astype(np.float32))
         state = [jax.vmap(lambda _: maps.init_map(spec))(jnp.arange(b))]
         def fuse(spec=spec, depth=depth, sem=sem, pose=pose, state=state):
@@ -72,9 +76,9 @@ print(json.dumps({"seconds": out, "digest": digest}))
 '''
 
 
-def _probe(tree: Path, args) -> dict:
+def _probe(tree: Path, args, channels: int) -> dict:
     cmd = [sys.executable, "-c", PROBE, str(tree.resolve()), ",".join(map(str, args.batches)), ",".join(args.ops),
-           str(args.repeats)]
+           str(args.repeats), str(channels)]
     if args.cpu is not None:
         cmd = ["taskset", "-c", str(args.cpu), *cmd]
     env = dict(os.environ, OMP_NUM_THREADS="1")
@@ -91,19 +95,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ops", nargs="+", default=["fuse", "fuse160", "frontiers", "geodesic"])
     p.add_argument("--repeats", type=int, default=5, help="timed calls per op and probe (median)")
     p.add_argument("--cpu", type=int, help="pin the probes to this core (taskset)")
+    p.add_argument("--channels", type=int, default=20, help="map channels C of the fuse ops (4 + categories)")
+    p.add_argument("--channels-b", type=int, help="B's map channels (default: --channels)")
     p.add_argument("--json", required=True)
     args = p.parse_args(argv)
+    channels_b = args.channels if args.channels_b is None else args.channels_b
     pairs, digests = [], {}
     for k in range(args.pairs):
-        first, second = (args.a, args.b) if k % 2 == 0 else (args.b, args.a)  # alternate who goes first
-        r1, r2 = _probe(first, args), _probe(second, args)
+        runs = ((args.a, args.channels), (args.b, channels_b))
+        first, second = runs if k % 2 == 0 else runs[::-1]  # alternate who goes first
+        r1, r2 = _probe(first[0], args, first[1]), _probe(second[0], args, second[1])
         a, b = (r1, r2) if k % 2 == 0 else (r2, r1)
         pairs.append({"a": a["seconds"], "b": b["seconds"], "load_average_1m": os.getloadavg()[0]})
         digests = {"a": a["digest"], "b": b["digest"]}
         print(json.dumps(pairs[-1]), flush=True)
     ops = list(pairs[0]["a"])
     result = {
-        "a": str(args.a), "b": str(args.b), "cpu": args.cpu, "repeats": args.repeats, "pairs": pairs,
+        "a": str(args.a), "b": str(args.b), "cpu": args.cpu, "repeats": args.repeats, "channels": args.channels,
+        "channels_b": channels_b, "pairs": pairs,
         "median_s": {op: {"a": float(np.median([q["a"][op] for q in pairs])),
                           "b": float(np.median([q["b"][op] for q in pairs]))} for op in ops},
         "median_ratio_b_over_a": {op: float(np.median([q["b"][op] / q["a"][op] for q in pairs])) for op in ops},

@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+from objnav_jax.categories import category_list, channels_for
 from objnav_jax.config import Config, ConfigError
 from objnav_jax.maps import MapInputError, MapSpec, PlannerParams
 
-__all__ = ["map_spec", "planner_params"]
+__all__ = ["map_spec", "num_channels", "planner_params"]
+
+
+def num_channels(cfg: Config) -> int:
+    """C of ``cfg``: ``map.num_channels``; ``auto`` is resolved from the dataset by the
+    evaluators before an agent is built (``objnav_jax.eval.preflight.prepare``, and
+    ``BatchEvaluator`` through ``objnav_jax.sim.dataset_num_channels``); left unresolved (a
+    script building an agent directly) it is the built-in homes' count: 4 + the sixteen and
+    ``dataset.extra_categories``."""
+    c = cfg.map.num_channels
+    return int(c) if c != "auto" else channels_for(category_list(cfg.dataset.extra_categories))
 
 
 def map_spec(cfg: Config) -> MapSpec:
@@ -16,7 +27,7 @@ def map_spec(cfg: Config) -> MapSpec:
             rows=m.size_cells,
             cols=m.size_cells,
             resolution_m=m.resolution_m,
-            num_channels=m.num_channels,
+            num_channels=num_channels(cfg),
             width=s.width,
             height=s.height,
             hfov_deg=s.hfov_deg,

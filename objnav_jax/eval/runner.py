@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +38,7 @@ from objnav_jax.eval.progress import RunProgress
 from objnav_jax.eval.records import episode_record, error_record, error_text
 from objnav_jax.eval.results import episode_key
 from objnav_jax.eval.summary import finish_run
-from objnav_jax.sim import make_env
+from objnav_jax.sim import dataset_num_channels, make_env
 from objnav_jax.sim.types import Episode
 
 __all__ = ["BatchEvaluator", "run_evaluation"]
@@ -72,6 +72,8 @@ class BatchEvaluator:
                  on_unstarted: Callable[[Episode], None] | None = None):
         from objnav_jax.agent.selectors import selector_info
 
+        if cfg.map.num_channels == "auto":  # run_evaluation resolved it; a worker or a test may not have
+            cfg = replace(cfg, map=replace(cfg.map, num_channels=dataset_num_channels(cfg)))
         self.cfg = cfg
         self.num_envs = int(num_envs or cfg.sim.num_envs)
         self.info = selector_info(cfg.agent.selector)
@@ -335,10 +337,10 @@ def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> di
     raises :class:`~objnav_jax.eval.termination.Terminated`."""
     from objnav_jax.eval.identity import open_run
     from objnav_jax.eval.pictures import PictureHook
-    from objnav_jax.eval.preflight import preflight
+    from objnav_jax.eval.preflight import prepare
     from objnav_jax.eval.termination import disarm, raise_if_stopped, sigterm_grace, stop_requested
 
-    episodes = preflight(cfg)  # before the run folder is touched
+    cfg, episodes, dataset_notes = prepare(cfg)  # before the run folder is touched; map.num_channels resolved
     out_dir = Path(out_dir)
     with sigterm_grace(cfg.eval.term_grace_s), open_run(cfg, out_dir, resume) as (writer, identity):
         dump_config(cfg, out_dir / "config.yaml")
@@ -355,7 +357,7 @@ def run_evaluation(cfg: Config, out_dir: str | Path, resume: bool = False) -> di
             progress.close()
             summary = finish_run(out_dir, writer.records, cfg, wall_s=time.perf_counter() - t0,
                                  env_steps=evaluator.env_steps, model_stats=evaluator.model_stats(),
-                                 identity=identity, terminated=stop_requested())
+                                 identity=identity, terminated=stop_requested(), **dataset_notes)
             evaluator.close()
         raise_if_stopped(f"the running episodes finished; {len(writer.records)} episodes are written")
     return summary

@@ -81,6 +81,12 @@ class HabitatEnv:
         self._quat = hs_common
         self._settings: HabitatSettings = habitat_settings(cfg)
         self._floor_gap_m = float(cfg.dataset.floor_height_m)
+        from objnav_jax.sim import dataset_num_channels
+
+        # the semantic frames label only the categories the run's map has channels for (ids
+        # 1..C-4, C - 4 after the map's 4 other channels: the sixteen for HM3D / HSSD, as before
+        # the MP3D categories existed)
+        self._max_category = dataset_num_channels(cfg) - 4
         self._slots = [_Slot() for _ in range(int(num_envs))]
         self._collided = np.zeros(len(self._slots), dtype=np.bool_)
 
@@ -143,6 +149,7 @@ class HabitatEnv:
         slot.sim.get_agent(0).controls.move_filter_fn = partial(self._filter_step, slot.sim.pathfinder)
         slot.scene = scene_id
         slot.lookup, slot.boxes = _semantic_tables(slot.sim.semantic_scene)
+        slot.lookup = np.where(slot.lookup <= self._max_category, slot.lookup, 0).astype(np.int32)
         slot.boxes.update(_rigid_object_boxes(slot.sim))
 
     # ------------------------------------------------------------------ BatchedEnv
