@@ -49,6 +49,7 @@ __all__ = [
     "SimConfig",
     "FrozenDict",
     "VlmConfig",
+    "base_urls",
     "config_to_dict",
     "dump_config",
     "load_config",
@@ -110,6 +111,9 @@ class SimConfig:
     ground_truth_cache: str = _path("auto", "cache")
     scene_dataset_config: str = _path("", "path")  # habitat-sim *.scene_dataset_config.json (habitat only)
     gpu_device_id: int = _rng(-1, 64, default=0)  # habitat-sim renderer GPU; -1 (EGL device 0) where none
+    # a simulated renderer cost: each step sleeps this long per active environment (ms; 0: none;
+    # scripts/bench_scale.py sets it to model a GPU renderer; results do not change)
+    render_sleep_ms: float = _rng(0.0, 60000.0, default=0.0)
     # habitat-sim navmesh voxel height (m; NavMeshSettings.cell_height, 0.2 by default): the
     # navmesh, and so the agent, stands up to one voxel above the floor
     navmesh_cell_height_m: float = _rng(0.01, 1.0, default=0.2)
@@ -187,7 +191,7 @@ class DetectionConfig:
 class VlmConfig:
     """The vision-language model (paper III.B, III.C, IV)."""
 
-    backend: Literal["none", "transformers", "openai"] = "none"
+    backend: Literal["none", "transformers", "openai", "sleep"] = "none"  # sleep: models/sleep_vlm.py
     model: str = _path("", "model")  # local path or hub id, e.g. llava-hf/llava-1.5-7b-hf
     dtype: Literal["float32", "float16", "bfloat16"] = "float32"
     device: str = "cpu"
@@ -198,11 +202,16 @@ class VlmConfig:
     prompts_file: str = _path("", "path")  # empty: the paper's prompts, shipped with the package
     target_descriptions_file: str = _path("", "path")  # empty: the offline T_target sentences of the package
     cache_dir: str = _path("auto", "cache")  # VLM-made target descriptions: auto (the user's cache dir), a folder
-    base_url: str = ""  # openai backend: e.g. http://127.0.0.1:8000/v1
+    # openai backend: e.g. http://127.0.0.1:8000/v1, or a list (one server per GPU; requests go
+    # to the least-loaded one)
+    base_url: str | tuple[str, ...] = ""
     api_model: str = ""  # openai backend: served model name
     api_key_env: str = "OPENAI_API_KEY"  # name of the environment variable holding the key
     snap_tolerance_px: float = _rng(0.0, 10000.0, default=40.0)  # map-image pixels
-    num_gpus: float = _rng(0.0, 64.0, default=0.0)  # Ray model actor
+    num_gpus: float = _rng(0.0, 64.0, default=0.0)  # per Ray model actor (replica)
+    replicas: int = _rng(1, 1024, default=1)  # Ray model actors; each call goes to the least-loaded one
+    # sleep backend: simulated seconds = the cost model's estimate x this (models/sleep_vlm.py)
+    sleep_time_scale: float = _rng(0.0, 1000.0, default=1.0)
 
 
 @dataclass(frozen=True)
@@ -241,6 +250,9 @@ class RayConfig:
     cpus_per_worker: float = _rng(0.0, 1024.0, default=1.0)
     model_actor_cpus: float = _rng(0.0, 1024.0, default=0.5)
     max_worker_restarts: int = _rng(-1, 1000, default=3)
+    # GPUs each environment worker reserves (fractional: workers share one); the habitat
+    # backend renders on the GPU Ray assigns (workers/placement.py)
+    gpus_per_worker: float = _rng(0.0, 64.0, default=0.0)
 
 
 @dataclass(frozen=True)
@@ -279,6 +291,11 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
             except ConfigError:
                 continue
         raise ConfigError(f"{where}: expected {tp}, got {value!r}")
+    if origin is tuple:  # tuple[X, ...]: a YAML list (or one X, kept as it is by a union's first arm)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        arm = typing.get_args(tp)[0]
+        return tuple(_coerce(v, arm, f"{where}[{i}]") for i, v in enumerate(value))
     if tp is type(None):
         if value is not None:
             raise ConfigError(f"{where}: expected null, got {value!r}")
@@ -474,6 +491,19 @@ def _check_consistency(cfg: Config, where: str) -> None:
         raise ConfigError(f"{where}: vlm.model is required with vlm.backend=transformers")
     if cfg.vlm.backend == "openai" and not (cfg.vlm.base_url and cfg.vlm.api_model):
         raise ConfigError(f"{where}: vlm.base_url and vlm.api_model are required with vlm.backend=openai")
+    urls = base_urls(cfg.vlm)
+    bad = [u for u in urls if not u.startswith(("http://", "https://"))]
+    if bad and (cfg.vlm.backend == "openai" or isinstance(cfg.vlm.base_url, tuple)):
+        raise ConfigError(f"{where}: vlm.base_url: {bad[0]!r} is not an http:// or https:// URL")
+    if isinstance(cfg.vlm.base_url, tuple) and len(set(urls)) != len(urls):
+        raise ConfigError(f"{where}: vlm.base_url: the list names a server twice")
+
+
+def base_urls(vlm: VlmConfig) -> list[str]:
+    """``vlm.base_url`` as a list of server URLs (one string: a list of one; "" none)."""
+    if isinstance(vlm.base_url, tuple):
+        return list(vlm.base_url)
+    return [vlm.base_url] if vlm.base_url else []
 
 
 def _build(sections: dict[str, dict]) -> Config:
@@ -527,6 +557,8 @@ def config_to_dict(cfg: Config) -> dict:
     """The resolved config as plain data (written next to every result)."""
     out = dataclasses.asdict(cfg)
     out["agent"]["selector_args"] = dict(cfg.agent.selector_args)
+    if isinstance(cfg.vlm.base_url, tuple):  # YAML and JSON write lists
+        out["vlm"]["base_url"] = list(cfg.vlm.base_url)
     return out
 
 

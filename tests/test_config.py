@@ -71,12 +71,29 @@ def test_int_is_accepted_for_float_but_not_the_reverse() -> None:
         ("sim: [1, 2]\n", r"c\.yaml: sim: expected a mapping"),
         ("sim:\n  width: [\n", r"c\.yaml: line \d+ not valid YAML"),
         ("vlm:\n  backend: transformers\n", r"vlm\.model is required"),
+        ("vlm:\n  replicas: 0\n", r"c\.yaml: vlm\.replicas: 0 is out of range"),
+        ("ray:\n  gpus_per_worker: -0.5\n", r"c\.yaml: ray\.gpus_per_worker: -0\.5 is out of range"),
+        ("vlm:\n  base_url: [http://127.0.0.1:8000/v1, 127.0.0.1:8001/v1]\n",
+         r"vlm\.base_url: '127\.0\.0\.1:8001/v1' is not an http:// or https:// URL"),
+        ("vlm:\n  base_url: [http://a/v1, 7]\n", r"c\.yaml: vlm\.base_url: expected"),
+        ("vlm:\n  base_url: [http://a/v1, http://a/v1]\n", r"vlm\.base_url: the list names a server twice"),
     ],
 )
 def test_bad_configs_name_the_file_and_key(tmp_path: Path, text: str, message: str) -> None:
     with pytest.raises(ConfigError, match=message) as info:
         load_config(_write(tmp_path, text))
     assert "\n" not in str(info.value)
+
+
+def test_base_url_list_round_trips(tmp_path: Path) -> None:
+    urls = ["http://127.0.0.1:8000/v1", "http://127.0.0.1:8001/v1"]
+    cfg = load_config(None, [f"vlm.base_url=[{', '.join(urls)}]", "vlm.backend=openai", "vlm.api_model=m"])
+    assert cfg.vlm.base_url == tuple(urls) and hash(cfg)
+    dump_config(cfg, tmp_path / "config.yaml")
+    assert yaml.safe_load((tmp_path / "config.yaml").read_text())["vlm"]["base_url"] == urls
+    assert parse_config(yaml.safe_load((tmp_path / "config.yaml").read_text())) == cfg
+    one = load_config(None, [f"vlm.base_url={urls[0]}"])
+    assert one.vlm.base_url == urls[0]
 
 
 def test_bad_override_is_an_error() -> None:

@@ -45,7 +45,7 @@ def _check_selector(cfg: Config) -> None:
     if needs.models:
         require("models", "torch", "transformers", purpose=f"agent.selector={info.label}")
     if needs.vlm and cfg.vlm.backend == "none":
-        raise UserError(f"agent.selector={info.label} needs a VLM: set vlm.backend=transformers or openai")
+        raise UserError(f"agent.selector={info.label} needs a VLM: set vlm.backend=transformers, openai or sleep")
     if needs.ground_truth and cfg.sim.backend != "procedural":
         raise UserError(f"agent.selector={info.label} needs the simulator's ground truth "
                         f"(sim.backend=procedural), not sim.backend={cfg.sim.backend!r}")

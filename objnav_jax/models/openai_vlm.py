@@ -2,7 +2,9 @@
 
 Each request is one POST to ``{base_url}/chat/completions`` with the images as base64 PNG data
 URLs before the text, ``temperature`` 0 and ``max_tokens``; a batch runs its requests
-concurrently (at most ``max_parallel`` at once). Requests are bounded: ``timeout_s`` per
+concurrently (at most ``max_parallel`` at once per server). With several base URLs (one server
+per GPU) each request goes to the server with the fewest requests in flight
+(:class:`~objnav_jax.models.balance.LeastLoaded`); ``served`` counts them per server. Requests are bounded: ``timeout_s`` per
 request and at most ``max_reply_bytes`` read. A failed request gives None (counted in
 ``errors``) so the caller falls back instead of stopping the run.
 """
@@ -22,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from objnav_jax.models.balance import LeastLoaded
 from objnav_jax.models.base import VlmRequest
 
 __all__ = ["OpenAiVlm", "png_data_url"]
@@ -50,7 +53,7 @@ class OpenAiVlm:
 
     def __init__(
         self,
-        base_url: str,
+        base_url: str | Sequence[str],
         model: str,
         api_key: str | None = None,
         max_new_tokens: int = 64,
@@ -58,14 +61,20 @@ class OpenAiVlm:
         max_parallel: int = 8,
         max_reply_bytes: int = 1 << 20,
     ):
-        self.url = base_url.rstrip("/") + "/chat/completions"
+        bases = [base_url] if isinstance(base_url, str) else list(base_url)
+        if not bases:
+            raise ValueError("OpenAiVlm needs at least one base URL")
+        self.urls = [b.rstrip("/") + "/chat/completions" for b in bases]
+        self.url = self.urls[0]
         self.model = model
-        self.model_key = f"openai:{base_url.rstrip('/')}:{model}"
+        # one model behind every URL: the first names the cache of target descriptions
+        self.model_key = f"openai:{bases[0].rstrip('/')}:{model}"
+        self._balance = LeastLoaded(len(self.urls))
         self.api_key = api_key
         self.max_new_tokens = max_new_tokens
         self.timeout_s = timeout_s
         self.max_reply_bytes = max_reply_bytes
-        self._pool = ThreadPoolExecutor(max_workers=max_parallel, thread_name_prefix="openai-vlm")
+        self._pool = ThreadPoolExecutor(max_workers=max_parallel * len(self.urls), thread_name_prefix="openai-vlm")
         self._lock = threading.Lock()
         self.errors = 0
         self.last_error = ""
@@ -98,7 +107,8 @@ class OpenAiVlm:
         if self.api_key:
             headers["Authorization"] = f"Bearer {self.api_key}"
         data = json.dumps(self.payload(request)).encode()
-        http_request = urllib.request.Request(self.url, data=data, headers=headers, method="POST")
+        server = self._balance.acquire()
+        http_request = urllib.request.Request(self.urls[server], data=data, headers=headers, method="POST")
         try:
             with urllib.request.urlopen(http_request, timeout=self.timeout_s) as resp:
                 raw = resp.read(self.max_reply_bytes + 1)
@@ -110,6 +120,13 @@ class OpenAiVlm:
                 self.errors += 1
                 self.last_error = f"{type(err).__name__}: {err}"
             return None
+        finally:
+            self._balance.release(server)
+
+    @property
+    def served(self) -> list[int]:
+        """Requests sent to each base URL so far (in the order given)."""
+        return list(self._balance.calls)
 
     def generate(self, requests: Sequence[VlmRequest]) -> list[str | None]:
         return list(self._pool.map(self._post, requests))

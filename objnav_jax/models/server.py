@@ -191,7 +191,7 @@ class ModelServer:
         if not (len(value_images) == len(points) == len(semantic_infos) == len(targets) == n):
             raise ValueError("select_frontier: all argument lists must have the same length")
         if self._vlm is None:
-            raise UserError("agent.selector=vlm needs a VLM: set vlm.backend=transformers or openai")
+            raise UserError("agent.selector=vlm needs a VLM: set vlm.backend=transformers, openai or sleep")
         requests = [
             VlmRequest(
                 fill(prompt, points=format_points(p), semantic_info=info, target=display_name(t)),
@@ -324,6 +324,10 @@ def make_vlm(vlm_cfg: Any) -> Any | None:
         from objnav_jax.models.openai_vlm import OpenAiVlm
 
         return OpenAiVlm.from_config(vlm_cfg)
+    if vlm_cfg.backend == "sleep":
+        from objnav_jax.models.sleep_vlm import SleepVlm
+
+        return SleepVlm.from_config(vlm_cfg)
     return None
 
 

@@ -176,3 +176,79 @@ def test_captions_send_every_frame_and_failures_give_empty_text(chat_server, tmp
         assert models.stats()["caption"]["no_replies"] == 1
     parts = seen[0][2]["messages"][0]["content"]
     assert [p["type"] for p in parts] == ["image_url"] * 5 + ["text"] and parts[-1]["text"] == PROMPTS.caption
+
+
+class _CountingHandler(BaseHTTPRequestHandler):
+    """A chat server of several: notes its port per request; ``HOLD`` in the prompt waits for
+    ``release`` (so that requests stay in flight), and ``arrived`` counts the requests come in."""
+
+    hits: ClassVar[list] = []
+    release: ClassVar[threading.Event] = threading.Event()
+    arrived: ClassVar[threading.Semaphore] = threading.Semaphore(0)
+
+    def log_message(self, *args):
+        pass
+
+    def do_POST(self):
+        body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+        text = next(p["text"] for p in body["messages"][0]["content"] if p["type"] == "text")
+        port = self.server.server_address[1]
+        self.hits.append(port)
+        self.arrived.release()
+        if "HOLD" in text:
+            self.release.wait(60)
+        out = json.dumps({"choices": [{"message": {"content": f"Selected Point: (1, 2) from {port}"}}]}).encode()
+        self.send_response(200)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(out)))
+        self.end_headers()
+        self.wfile.write(out)
+
+
+@pytest.fixture
+def three_servers():
+    _CountingHandler.hits = []
+    _CountingHandler.release = threading.Event()
+    _CountingHandler.arrived = threading.Semaphore(0)
+    servers = [ThreadingHTTPServer(("127.0.0.1", 0), _CountingHandler) for _ in range(3)]
+    threads = [threading.Thread(target=s.serve_forever, daemon=True) for s in servers]
+    for t in threads:
+        t.start()
+    yield [s.server_address[1] for s in servers]
+    _CountingHandler.release.set()
+    for s, t in zip(servers, threads):
+        s.shutdown()
+        s.server_close()
+        t.join()
+
+
+def test_requests_spread_over_a_list_of_servers_least_loaded(three_servers, tmp_path):
+    ports = three_servers
+    urls = [f"http://127.0.0.1:{p}/v1" for p in ports]
+    cfg = load_config(None, ["vlm.backend=openai", f"vlm.base_url=[{', '.join(urls)}]", "vlm.api_model=m",
+                             f"vlm.cache_dir={tmp_path}", "vlm.max_batch_size=2"])
+    vlm = OpenAiVlm.from_config(cfg.vlm)
+    assert vlm.urls == [u + "/chat/completions" for u in urls]
+    # six requests held in flight at once: least-loaded puts two on each server
+    batch = threading.Thread(target=lambda: held.extend(vlm.generate([VlmRequest("HOLD")] * 6)))
+    held: list = []
+    batch.start()
+    for _ in range(6):
+        assert _CountingHandler.arrived.acquire(timeout=30)
+    assert sorted(_CountingHandler.hits.count(p) for p in ports) == [2, 2, 2] and vlm.served == [2, 2, 2]
+    _CountingHandler.release.set()
+    batch.join(30)
+    assert len(held) == 6 and all(r.startswith("Selected Point: (1, 2)") for r in held)
+
+
+def test_a_busy_server_gets_no_more_until_the_others_are_as_busy(three_servers):
+    ports = three_servers
+    vlm = OpenAiVlm([f"http://127.0.0.1:{p}/v1" for p in ports], "m", max_parallel=4)
+    slow = threading.Thread(target=lambda: vlm.generate([VlmRequest("HOLD")]))
+    slow.start()
+    assert _CountingHandler.arrived.acquire(timeout=30)  # in flight on the first server
+    replies = [vlm.generate([VlmRequest("quick")])[0] for _ in range(4)]  # one at a time
+    assert [r.rsplit(" ", 1)[1] for r in replies] == [str(ports[1]), str(ports[2])] * 2
+    assert _CountingHandler.hits.count(ports[0]) == 1
+    _CountingHandler.release.set()
+    slow.join(30)

@@ -10,6 +10,8 @@ and cached per (scene, category, goals).
 
 from __future__ import annotations
 
+import time
+
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -246,6 +248,8 @@ class ProceduralEnv:
 
         views, pose, collided = self._joined(self._each_chunk(move))
         self._obs = _observation(views, pose)
+        if self._cfg.sim.render_sleep_ms > 0:  # a simulated GPU renderer's time (bench_scale)
+            time.sleep(self._cfg.sim.render_sleep_ms / 1000.0 * int(self._active.sum()))
         return StepResult(self._obs, np.asarray(collided))
 
     def agent_positions(self) -> np.ndarray:
