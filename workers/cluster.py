@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Self
 
-__all__ = ["LocalHead", "LocalNode", "free_port", "ray_session"]
+__all__ = ["LocalHead", "LocalNode", "free_port", "gpus_needed", "ray_session"]
 
 LOOPBACK = "127.0.0.1"
 
@@ -59,7 +59,8 @@ def ray_session(cfg) -> Iterator[bool]:
 
     Inside a Ray job (``ray job submit``, which sets ``RAY_ADDRESS``) or with ``ray.address``
     set it joins that cluster; otherwise it starts one on 127.0.0.1 with enough CPUs for the
-    workers and the model actor (at least this machine's count) and no dashboard.
+    workers and the model actors (at least this machine's count), the GPUs they reserve
+    (:func:`gpus_needed`) and no dashboard.
     """
     import ray
     from ray._private import ray_constants
@@ -84,11 +85,11 @@ def ray_session(cfg) -> Iterator[bool]:
     saved_flag = ray_constants.ENABLE_RAY_CLUSTER
     os.environ.update(_loopback_env())
     ray_constants.ENABLE_RAY_CLUSTER = False  # read by this process when it picks its node address
-    needed = cfg.ray.num_workers * cfg.ray.cpus_per_worker + cfg.ray.model_actor_cpus
+    needed = cfg.ray.num_workers * cfg.ray.cpus_per_worker + cfg.vlm.replicas * cfg.ray.model_actor_cpus
     try:
         ray.init(
             num_cpus=max(os.cpu_count() or 1, math.ceil(needed)),
-            num_gpus=math.ceil(cfg.vlm.num_gpus),
+            num_gpus=gpus_needed(cfg),
             include_dashboard=False,
             _node_ip_address=LOOPBACK,
             **quiet,
@@ -102,6 +103,17 @@ def ray_session(cfg) -> Iterator[bool]:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+
+
+def gpus_needed(cfg) -> int:
+    """GPUs a run of ``cfg`` reserves, rounded up: ``vlm.replicas`` x ``vlm.num_gpus`` (0 when
+    the selector needs no model) + ``ray.num_workers`` x ``ray.gpus_per_worker``. A throwaway
+    cluster declares this many (on a machine without GPUs they are logical: Ray assigns ids and
+    sets ``CUDA_VISIBLE_DEVICES``, nothing renders there)."""
+    from objnav_jax.agent.selectors import selector_info
+
+    models = cfg.vlm.replicas * cfg.vlm.num_gpus if selector_info(cfg.agent.selector).needs.models else 0.0
+    return math.ceil(models + cfg.ray.num_workers * cfg.ray.gpus_per_worker - 1e-9)
 
 
 def _tree(root: int) -> list[int]:

@@ -143,19 +143,25 @@ class WorkerStats:
     probe_failures: int = 0  # failed calls in a row while waiting for a restart
     pids: list[int] = field(default_factory=list)
     node_ip: str = ""
+    gpu_ids: list[str] = field(default_factory=list)  # Ray's assignment (node ids)
+    cuda_visible_devices: str | None = None  # as Ray set it in the worker
+    jax_device: str | None = None  # the GPU JAX uses there (None: JAX on the CPU)
+    render_device: int | None = None  # the sim.gpu_device_id its environments use
+    model_retries: int = 0  # model calls sent again after a replica died under them
     errors: list[str] = field(default_factory=list)
 
 
 class _Driver:
     """One run: workers, their in-flight exchanges and the results file."""
 
-    def __init__(self, cfg: Config, writer: ResultsWriter, todo: list[Episode], model_actor, model_name: str):
+    def __init__(self, cfg: Config, writer: ResultsWriter, todo: list[Episode], model_actors: list,
+                 model_names: list[str] | None):
         self.cfg = cfg
         self.writer = writer
         self.ledger = EpisodeLedger(todo, cfg.eval.max_episode_tries, cfg)
-        self.model_actor = model_actor
+        self.model_actors = model_actors  # the replicas (empty: the selector needs no model)
         self.room = cfg.ray.envs_per_worker + max(1, (cfg.ray.envs_per_worker + 1) // 2)
-        self.workers = {i: make_env_worker(cfg, i, model_name) for i in range(cfg.ray.num_workers)}
+        self.workers = {i: make_env_worker(cfg, i, model_names) for i in range(cfg.ray.num_workers)}
         self.stats = {i: WorkerStats() for i in self.workers}
         self.exchanges: dict = {}  # ObjectRef -> worker index
         self.sent: dict = {}  # ObjectRef of an exchange -> the episodes it handed over
@@ -167,7 +173,8 @@ class _Driver:
         self._stopping = False
         self._closing = threading.Event()
         self.model_queue: int | None = None
-        self._model_ref = None
+        self._model_refs: list = []
+        self.busy_s = 0.0  # time the run loop spent outside ray.wait (handling replies, sending)
         self.progress = RunProgress(cfg, total=len(todo))
 
     def _stop_workers(self) -> None:
@@ -203,6 +210,7 @@ class _Driver:
                     f"(last: {last}); the results so far are kept: run again with --resume"
                 )
             ready, _ = ray.wait(refs, num_returns=1, timeout=1.0)
+            t_busy = time.perf_counter()
             for ref in ready:
                 if ref in self.exchanges:
                     self._on_exchange(ref, self.exchanges.pop(ref))
@@ -212,6 +220,7 @@ class _Driver:
                     self._on_probe(ref, self.probes.pop(ref))
             self._poll_model_queue()
             self._show(0)
+            self.busy_s += time.perf_counter() - t_busy
 
     def _finished(self) -> bool:
         """Every episode done; after SIGTERM, every episode a worker started (the others came
@@ -265,6 +274,7 @@ class _Driver:
             record = self.ledger.fail_episode(i, episode, message)
             written += record is not None and self.writer.write(record)
         self.stats[i].env_steps += int(reply["env_steps"])  # every simulated step, failed tries included
+        self.stats[i].model_retries += int(reply.get("model_retries", 0))
         for record in reply["records"]:
             record = {**record, "tries": self.ledger.attempt(record)}
             self.ledger.finish(i, record)
@@ -294,6 +304,10 @@ class _Driver:
             return
         self.stats[i].probe_failures = 0
         self.stats[i].node_ip = info["node_ip"]
+        self.stats[i].gpu_ids = list(info.get("gpu_ids", []))
+        self.stats[i].render_device = info.get("render_device")
+        self.stats[i].cuda_visible_devices = info.get("cuda_visible_devices")
+        self.stats[i].jax_device = info.get("jax_device")
         self._new_pid(i, info["pid"])
         self._send(i)
 
@@ -337,18 +351,19 @@ class _Driver:
                 self._send(j)
 
     def _poll_model_queue(self) -> None:
-        """Ask the model actor for its queue length now and then (never blocks)."""
-        if self.model_actor is None:
+        """Ask the model actors for their queue lengths now and then (never blocks); the
+        progress line shows the sum."""
+        if not self.model_actors:
             return
-        if self._model_ref is not None:
-            ready, _ = ray.wait([self._model_ref], timeout=0)
-            if not ready:
+        if self._model_refs:
+            ready, _ = ray.wait(self._model_refs, num_returns=len(self._model_refs), timeout=0)
+            if len(ready) < len(self._model_refs):
                 return
             try:
-                self.model_queue = int(ray.get(self._model_ref).get("queue", 0))
+                self.model_queue = sum(int(ray.get(r).get("queue", 0)) for r in self._model_refs)
             except (RayError, AttributeError, TypeError, ValueError):
                 self.model_queue = None
-        self._model_ref = self.model_actor.stats.remote()
+        self._model_refs = [a.stats.remote() for a in self.model_actors]
 
     def worker_summary(self, wall_s: float) -> list[dict]:
         return [
@@ -362,10 +377,19 @@ class _Driver:
                 "failures": s.failures,
                 "pids": s.pids,
                 "node_ip": s.node_ip,
+                "gpu_ids": s.gpu_ids,
+                "render_device": s.render_device,
+                "model_retries": s.model_retries,
                 "errors": s.errors[-10:],
             }
             for i, s in self.stats.items()
         ]
+
+    def placement(self) -> list[dict]:
+        """summary.json's ``workers``: each worker's GPUs (Ray's ids) and render device."""
+        return [{"worker": i, "gpu_ids": s.gpu_ids, "cuda_visible_devices": s.cuda_visible_devices,
+                 "render_device": s.render_device, "jax_device": s.jax_device, "node_ip": s.node_ip}
+                for i, s in self.stats.items()]
 
     def _sync_restarts(self) -> None:
         """Restarts and the last pid of each worker as Ray's GCS knows them: a worker restarted
@@ -385,22 +409,21 @@ class _Driver:
         self._closing.set()
         self._sync_restarts()
         self.progress.close()
-        for handle in [*self.workers.values(), self.model_actor]:
-            if handle is not None:
-                ray.kill(handle, no_restart=True)
+        for handle in [*self.workers.values(), *self.model_actors]:
+            ray.kill(handle, no_restart=True)
 
 
-def _model_actor(cfg: Config) -> tuple[object, str | None]:
-    """The shared model actor and its (unique) name, by which workers find it; (None, None) for
-    a selector that needs no model."""
-    from objnav_jax_workers.model_actor import create_model_actor
+def _model_actors(cfg: Config) -> tuple[list, list[str] | None]:
+    """The ``vlm.replicas`` model actors and their (unique) names, by which workers find them;
+    ([], None) for a selector that needs no model."""
+    from objnav_jax_workers.model_actor import create_model_actors, replica_names
 
     from objnav_jax.agent.selectors import selector_info
 
     if not selector_info(cfg.agent.selector).needs.models:
-        return None, None
+        return [], None
     name = f"objnav-model-{uuid.uuid4().hex[:12]}"
-    return create_model_actor(cfg, name=name), name
+    return create_model_actors(cfg, name), replica_names(name, cfg.vlm.replicas)
 
 
 def _warn_if_too_small(cfg: Config) -> None:
@@ -409,22 +432,21 @@ def _warn_if_too_small(cfg: Config) -> None:
     have = ray.cluster_resources()
     from objnav_jax.agent.selectors import selector_info
 
-    model_cpus = cfg.ray.model_actor_cpus if selector_info(cfg.agent.selector).needs.models else 0.0
-    cpus = cfg.ray.num_workers * cfg.ray.cpus_per_worker + model_cpus
-    if have.get("CPU", 0.0) < cpus or have.get("GPU", 0.0) < cfg.vlm.num_gpus:
+    models = cfg.vlm.replicas if selector_info(cfg.agent.selector).needs.models else 0
+    cpus = cfg.ray.num_workers * cfg.ray.cpus_per_worker + models * cfg.ray.model_actor_cpus
+    gpus = cfg.ray.num_workers * cfg.ray.gpus_per_worker + models * cfg.vlm.num_gpus
+    if have.get("CPU", 0.0) < cpus or have.get("GPU", 0.0) < gpus - 1e-9:
         print(
-            f"objnav-jax: warning: the run needs {cpus:g} CPUs and {cfg.vlm.num_gpus:g} GPUs, the cluster "
+            f"objnav-jax: warning: the run needs {cpus:g} CPUs and {gpus:g} GPUs, the cluster "
             f"has {have.get('CPU', 0.0):g} and {have.get('GPU', 0.0):g}: some actors wait for resources",
             file=sys.stderr,
         )
 
 
-def _check_started(model_actor) -> None:
-    """Wait for the model actor's constructor; a failure there (a missing model) is one line."""
-    if model_actor is None:
-        return
+def _check_started(model_actors: list) -> None:
+    """Wait for the model actors' constructors; a failure there (a missing model) is one line."""
     try:
-        ray.get(model_actor.stats.remote())
+        ray.get([a.stats.remote() for a in model_actors])
     except RayError as err:
         raise UserError(f"the model actor did not start: {_first_line(err)}") from None
 
@@ -436,13 +458,40 @@ def _first_line(err: BaseException) -> str:
     return f"{type(cause).__name__}: {lines[-1].strip() if lines else ''}"[:300]
 
 
-def _model_stats(model_actor) -> dict | None:
-    if model_actor is None:
+def _model_stats(model_actors: list) -> dict | None:
+    """The replicas' server counters added up (None without models or when one is gone)."""
+    from objnav_jax_workers.model_router import merge_model_stats
+
+    if not model_actors:
         return None
     try:
-        return ray.get(model_actor.stats.remote(), timeout=30)
+        return merge_model_stats(ray.get([a.stats.remote() for a in model_actors], timeout=30))
     except RayError:
         return None
+
+
+def _replica_summary(model_actors: list, names: list[str] | None, workers: list[dict]) -> dict | None:
+    """summary.json's ``model_server``: per replica its name, GPUs (Ray's ids), pid, restarts
+    (Ray's count) and the requests and calls it served since its last start; ``retries``: calls
+    the workers' routers sent again after a replica died under them."""
+    if not model_actors:
+        return None
+    replicas = []
+    for handle, name in zip(model_actors, names or []):
+        row: dict = {"name": name, "gpu_ids": None, "pid": None, "calls": None, "requests": None, "restarts": None}
+        try:
+            info, stats = ray.get([handle.info.remote(), handle.stats.remote()], timeout=30)
+            row |= {"gpu_ids": info["gpu_ids"], "pid": info["pid"], "calls": info["calls"],
+                    "requests": sum(v["requests"] for v in stats.values() if isinstance(v, dict))}
+        except RayError:
+            pass
+        try:
+            row["restarts"] = int(ray_state.actors(handle._actor_id.hex()).get("NumRestarts", 0))
+        except Exception:  # noqa: BLE001 - the GCS may be gone
+            pass
+        replicas.append(row)
+    return {"replicas": replicas, "routing": "least calls in flight, per worker process",
+            "retries": sum(w["model_retries"] for w in workers)}
 
 
 def run_distributed(cfg: Config, out_dir: Path, resume: bool = False) -> dict:
@@ -474,15 +523,20 @@ def _run(cfg: Config, out_dir: Path, writer: ResultsWriter, identity: dict, epis
     dump_config(cfg, out_dir / "config.yaml")
     todo = [ep for ep in episodes if episode_key(ep) not in writer.done]
     _warn_if_too_small(cfg)  # the config's paths are absolute (objnav_jax.config): workers find them anywhere
-    model_actor, model_name = _model_actor(cfg)
-    driver = _Driver(cfg, writer, todo, model_actor, model_name)  # workers start now
-    model_stats = None
+    model_actors, model_names = _model_actors(cfg)
+    driver = _Driver(cfg, writer, todo, model_actors, model_names)  # workers start now
+    model_stats = model_server = None
     try:
-        _check_started(model_actor)
+        _check_started(model_actors)
         driver.run()
-        model_stats = _model_stats(model_actor)
+        model_stats = _model_stats(model_actors)
     finally:  # also after Ctrl-C or a fatal error: a summary of what is done
         disarm()
+        workers = driver.worker_summary(time.monotonic() - t0)
+        try:
+            model_server = _replica_summary(model_actors, model_names, workers)
+        except Exception:  # noqa: BLE001 - a summary of what is known beats none
+            model_server = None
         driver.close()
         wall_s = time.monotonic() - t0
         keys = {episode_key(ep) for ep in episodes}
@@ -491,7 +545,11 @@ def _run(cfg: Config, out_dir: Path, writer: ResultsWriter, identity: dict, epis
             "workers": driver.worker_summary(wall_s),
             "episodes_this_run": len(todo),
             "cluster_resources": ray.cluster_resources(),
+            "driver_busy_s": driver.busy_s,  # the run loop's time outside ray.wait
+            "driver_busy_fraction": driver.busy_s / wall_s if wall_s > 0 else None,
         }
+        placement = {"workers": driver.placement()} | ({"model_server": model_server} if model_server else {})
         summary = finish_run(out_dir, records, cfg, wall_s=wall_s, env_steps=driver.env_steps(),
-                             model_stats=model_stats, identity=identity, terminated=stop_requested(), ray=ray_part)
+                             model_stats=model_stats, identity=identity, terminated=stop_requested(), ray=ray_part,
+                             **placement)
     return summary

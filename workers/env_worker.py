@@ -4,7 +4,14 @@ Each worker owns one :class:`~objnav_jax.eval.runner.BatchEvaluator` (its enviro
 batched map state and the jitted ops) and runs it on a background thread over an inbox of
 episodes that the driver keeps topped up: a slot takes its next episode from the inbox when it
 is free; finished records wait in an outbox until the driver's next :meth:`EnvWorker.exchange`.
-Model calls go to the shared model actor.
+Model calls go to the model actors (``vlm.replicas`` of them; workers/model_router.py sends
+each to the least-loaded one).
+
+Placement: a worker that reserved GPUs (``ray.gpus_per_worker``) renders on the first GPU Ray
+assigned it: :func:`~objnav_jax_workers.placement.render_device` maps ``ray.get_gpu_ids()``
+through ``CUDA_VISIBLE_DEVICES`` to the CUDA ordinal that becomes ``sim.gpu_device_id`` of its
+environments (habitat; on a machine without an NVIDIA GPU habitat still falls back to -1), and
+JAX, when it has a GPU backend, puts its arrays on that device (on a CPU, nothing changes).
 
 After the driver's SIGTERM, :meth:`EnvWorker.stop` (a concurrency group of its own, so it does
 not wait behind an exchange) closes the inbox: no slot takes an episode after it, and the
@@ -20,6 +27,7 @@ back empty; the driver re-runs what it had given it.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import os
 import queue
 import threading
@@ -28,6 +36,8 @@ import traceback
 from typing import NamedTuple
 
 import ray
+
+from objnav_jax_workers.placement import render_device
 
 from objnav_jax.errors import UserError
 from objnav_jax.eval.records import error_text
@@ -87,10 +97,19 @@ class _Inbox:
 class EnvWorker:
     """Runs episodes on ``cfg.ray.envs_per_worker`` environments; see the module docstring."""
 
-    def __init__(self, cfg, index: int, model_actor: str | None = None):
+    def __init__(self, cfg, index: int, model_actor: str | list[str] | None = None):
+        self._gpu_ids = [str(g) for g in ray.get_gpu_ids()]
+        self._render_device = render_device(self._gpu_ids, os.environ.get("CUDA_VISIBLE_DEVICES"),
+                                            cfg.sim.gpu_device_id)
+        if self._gpu_ids:
+            cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, gpu_device_id=self._render_device))
+        self._jax_device = _use_jax_device(self._render_device) if self._gpu_ids else None
         self._cfg = cfg
         self.index = index
-        self._model_actor = model_actor  # the model actor's name (a handle would pin the args)
+        # the model actors' names (handles would pin the args); one name: a single actor
+        self._model_actor = [model_actor] if isinstance(model_actor, str) else model_actor
+        self._router = None
+        self._retries_before = self._retries_reported = 0
         self._lock = threading.Lock()
         self._inbox = _Inbox()
         self._outbox: queue.SimpleQueue = queue.SimpleQueue()
@@ -107,9 +126,12 @@ class EnvWorker:
 
         models = None
         if self._model_actor is not None:
-            from objnav_jax_workers.model_actor import RayModelClient
+            from objnav_jax_workers.model_router import RayModelClient
 
-            models = RayModelClient(ray.get_actor(self._model_actor))
+            if self._router is not None:
+                self._retries_before += self._router.retries
+            models = RayModelClient([ray.get_actor(name) for name in self._model_actor])
+            self._router = models.router
         return BatchEvaluator(self._cfg, num_envs=self._cfg.ray.envs_per_worker, models=models,
                               on_failed_try=self._failed_try,
                               on_unstarted=lambda episode: self._outbox.put(_Returned(episode)))
@@ -143,7 +165,8 @@ class EnvWorker:
         [episode], "env_steps": int, "error": str | None, "fatal": bool, "pid": int}`` (``failed``:
         tries that failed, for the driver to retry; ``returned``: episodes not started after
         :meth:`stop`; ``env_steps``: steps simulated since the last exchange, failed tries
-        included; ``pid``: this process, so the driver sees a restart between exchanges). After
+        included; ``model_retries``: model calls sent again since the last exchange because a
+        replica died under them; ``pid``: this process, so the driver sees a restart between exchanges). After
         an error the worker's unfinished episodes (including ``episodes``) are dropped and it
         starts over; ``fatal`` marks a UserError, which no retry can mend."""
         refused: list = []
@@ -167,8 +190,10 @@ class EnvWorker:
         with self._lock:
             total = self._steps_before + self._evaluator.env_steps
             steps, self._steps_reported = total - self._steps_reported, total
+            retries = self._retries_before + (self._router.retries if self._router is not None else 0)
+            model_retries, self._retries_reported = retries - self._retries_reported, retries
         return {"records": records, "failed": failed, "returned": refused, "env_steps": steps, "error": error,
-                "fatal": fatal, "pid": os.getpid()}
+                "fatal": fatal, "pid": os.getpid(), "model_retries": model_retries}
 
     @ray.method(concurrency_group="control")
     def stop(self) -> list:
@@ -192,15 +217,36 @@ class EnvWorker:
                 items.append(item)
 
     def info(self) -> dict:
-        """Where this worker runs: ``{"index", "pid", "node_ip"}`` (a new pid after a restart)."""
-        return {"index": self.index, "pid": os.getpid(), "node_ip": ray.util.get_node_ip_address()}
+        """Where this worker runs: ``{"index", "pid", "node_ip", "gpu_ids", "cuda_visible_devices",
+        "render_device", "jax_device"}`` (a new pid after a restart; ``gpu_ids``: Ray's assignment, node ids;
+        ``render_device``: the ``sim.gpu_device_id`` its environments use; ``jax_device``: the
+        JAX GPU its arrays go to, None when JAX has no GPU or none was assigned)."""
+        return {"index": self.index, "pid": os.getpid(), "node_ip": ray.util.get_node_ip_address(),
+                "gpu_ids": self._gpu_ids, "cuda_visible_devices": os.environ.get("CUDA_VISIBLE_DEVICES"),
+                "render_device": self._render_device, "jax_device": self._jax_device}
 
 
-def make_env_worker(cfg, index: int, model_actor: str | None = None):
-    """Start worker ``index`` as a Ray actor with the config's CPUs and restart budget;
-    ``model_actor`` is the name of the shared model actor (None: models in the worker)."""
+def _use_jax_device(ordinal: int) -> str | None:
+    """Make GPU ``ordinal`` (as this process numbers them) JAX's default device; returns its
+    name, or None when JAX has no GPU backend (CPU: JAX is left as it is)."""
+    import jax
+
+    try:
+        gpus = jax.devices("gpu")
+    except RuntimeError:
+        return None
+    if not 0 <= ordinal < len(gpus):
+        return None
+    jax.config.update("jax_default_device", gpus[ordinal])
+    return str(gpus[ordinal])
+
+
+def make_env_worker(cfg, index: int, model_actor: str | list[str] | None = None):
+    """Start worker ``index`` as a Ray actor with the config's CPUs, GPUs (``ray.gpus_per_worker``)
+    and restart budget; ``model_actor``: the names of the model actors (None: models in the worker)."""
     actor = ray.remote(concurrency_groups={"control": 1})(EnvWorker).options(  # stop() beside an exchange
         num_cpus=cfg.ray.cpus_per_worker,
+        num_gpus=cfg.ray.gpus_per_worker,
         max_restarts=cfg.ray.max_worker_restarts,
         max_task_retries=0,
     )

@@ -171,3 +171,39 @@ def test_ray_model_actor_serves_the_same_calls(tmp_path):
         client.close()
     finally:
         ray.shutdown()
+
+
+@pytest.mark.ray
+def test_replicas_share_the_calls_and_any_method_is_routed_by_name(tmp_path):
+    ray = pytest.importorskip("ray")
+    from objnav_jax_workers.model_actor import create_model_actors
+    from objnav_jax_workers.model_router import RayModelClient
+
+    cfg = load_config(None, ["vlm.replicas=2", "vlm.max_wait_ms=1", f"vlm.cache_dir={tmp_path}"])
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        handles = create_model_actors(cfg, "test-replicas")
+        client = RayModelClient(handles)
+        sets = [_frame_set(c, i) for i, c in enumerate(["bed", "toilet", "sofa", "desk"])]
+        captions = [None] * len(sets)
+        gate = threading.Barrier(len(sets))
+
+        def call(i):
+            gate.wait()
+            captions[i] = client.caption([sets[i]], PROMPTS.caption)[0]
+
+        threads = [threading.Thread(target=call, args=(i,)) for i in range(len(sets))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert captions == [describe_labels(s.semantic) for s in sets]
+        assert sorted(client.router.sent()) == [2, 2]  # 4 calls, least-loaded: 2 on each
+        served = [ray.get(h.info.remote())["calls"] for h in handles]
+        assert served == [2, 2] and client.stats()["caption"]["requests"] == 4
+        assert client.describe_target(["bed"], PROMPTS.describe_target) == [TARGETS["bed"]]
+        with pytest.raises(AttributeError, match="detect"):  # a method by name reaches the server
+            client.detect([np.zeros((8, 8, 3), np.uint8)])
+        client.close()
+    finally:
+        ray.shutdown()
