@@ -4,7 +4,10 @@
 ``ModelActor.call("embed", texts)`` (``ModelServer.embed``) on the replica with the fewest calls
 in flight from this process (:class:`~objnav_jax.models.balance.LeastLoaded`). A call whose
 replica dies (``RayActorError``: killed, out of memory, its node gone) is sent again to another
-replica (the dead one only when it is the only one; Ray restarts it, ``max_restarts``). A model
+replica (the dead one only when it is the only one; Ray restarts it, ``max_restarts``), and
+for ``DOWN_S`` no call of this process goes to the failed replica unless every one failed:
+a replica dead for good (restarts spent) answers at once with an error, so it would otherwise
+look like the least-loaded one to every call. A model
 call changes no episode state and its reply is deterministic (greedy decoding, cached
 embeddings), so a call that failed and ran again still gives the caller exactly one reply:
 the environment worker's episodes neither stop nor run twice.
@@ -18,6 +21,7 @@ the environment worker's episodes neither stop nor run twice.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -27,7 +31,9 @@ from ray.exceptions import RayActorError
 
 from objnav_jax.models.balance import LeastLoaded
 
-__all__ = ["ModelRouter", "RayModelClient", "merge_model_stats"]
+__all__ = ["DOWN_S", "ModelRouter", "RayModelClient", "merge_model_stats"]
+
+DOWN_S = 10.0  # seconds a replica that failed under a call is passed over
 
 
 class ModelRouter:
@@ -40,13 +46,17 @@ class ModelRouter:
         self._balance = LeastLoaded(len(self.handles))
         self.max_tries = max_tries if max_tries is not None else 2 * len(self.handles) + 2
         self._lock = threading.Lock()
+        self._down_until = [0.0] * len(self.handles)  # time.monotonic() until which a replica is passed over
         self.retries = 0  # sends after a replica died under a call
 
     def call(self, method: str, *args: Any, **kwargs: Any) -> Any:
         """``method(*args, **kwargs)`` of the model server on one replica; blocks for the reply."""
         failed: list[int] = []
         for attempt in range(self.max_tries):
-            i = self._balance.acquire(avoid=failed)
+            now = time.monotonic()
+            with self._lock:
+                down = [j for j, t in enumerate(self._down_until) if t > now]
+            i = self._balance.acquire(avoid=[*failed, *down])
             try:
                 return ray.get(self.handles[i].call.remote(method, *args, **kwargs))
             except RayActorError:
@@ -55,6 +65,7 @@ class ModelRouter:
                 failed.append(i)
                 with self._lock:
                     self.retries += 1
+                    self._down_until[i] = time.monotonic() + DOWN_S
             finally:
                 self._balance.release(i)
         raise AssertionError("unreachable")
