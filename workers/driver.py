@@ -41,6 +41,7 @@ from objnav_jax.sim import Episode
 __all__ = ["EpisodeLedger", "WorkersLostError", "run_distributed"]
 
 EXCHANGE_WAIT_S = 0.5  # how long one exchange waits in a worker for a finished episode
+MODEL_POLL_S = 1.0  # how often the progress line asks the model actors for their queues
 
 
 class WorkersLostError(UserError, RuntimeError):
@@ -174,6 +175,7 @@ class _Driver:
         self._closing = threading.Event()
         self.model_queue: int | None = None
         self._model_refs: list = []
+        self._model_polled = 0.0  # time.monotonic() of the last queue poll
         self.busy_s = 0.0  # time the run loop spent outside ray.wait (handling replies, sending)
         self.progress = RunProgress(cfg, total=len(todo))
 
@@ -351,8 +353,10 @@ class _Driver:
                 self._send(j)
 
     def _poll_model_queue(self) -> None:
-        """Ask the model actors for their queue lengths now and then (never blocks); the
-        progress line shows the sum."""
+        """Ask the model actors for their queue lengths at most every ``MODEL_POLL_S`` (never
+        blocks); the progress line shows the sum. (Was: ``stats()`` at every turn of the loop,
+        whose percentiles over 10,000 waits per kind ran under the server's lock, holding up
+        its batching thread more the longer the run.)"""
         if not self.model_actors:
             return
         if self._model_refs:
@@ -360,10 +364,14 @@ class _Driver:
             if len(ready) < len(self._model_refs):
                 return
             try:
-                self.model_queue = sum(int(ray.get(r).get("queue", 0)) for r in self._model_refs)
-            except (RayError, AttributeError, TypeError, ValueError):
+                self.model_queue = sum(int(ray.get(r)) for r in self._model_refs)
+            except (RayError, TypeError, ValueError):
                 self.model_queue = None
-        self._model_refs = [a.stats.remote() for a in self.model_actors]
+            self._model_refs = []
+        if time.monotonic() - self._model_polled < MODEL_POLL_S:
+            return
+        self._model_polled = time.monotonic()
+        self._model_refs = [a.queue.remote() for a in self.model_actors]
 
     def worker_summary(self, wall_s: float) -> list[dict]:
         return [

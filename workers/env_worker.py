@@ -130,7 +130,7 @@ class EnvWorker:
 
             if self._router is not None:
                 self._retries_before += self._router.retries
-            models = RayModelClient([ray.get_actor(name) for name in self._model_actor])
+            models = RayModelClient([ray.get_actor(name) for name in self._model_actor], home=self.index)
             self._router = models.router
         return BatchEvaluator(self._cfg, num_envs=self._cfg.ray.envs_per_worker, models=models,
                               on_failed_try=self._failed_try,

@@ -32,7 +32,7 @@ from objnav_jax_workers.model_router import RayModelClient
 __all__ = ["HOLD_ENV", "ModelActor", "RayModelClient", "create_model_actor", "create_model_actors", "replica_names"]
 
 HOLD_ENV = "OBJNAV_TEST_MODEL_HOLD"
-_CONTROL = frozenset({"stats", "info", "close"})
+_CONTROL = frozenset({"stats", "info", "queue", "close", "queue_length"})
 
 
 def _hold_if_asked() -> None:
@@ -92,6 +92,10 @@ class ModelActor:
 
     async def stats(self) -> dict:
         return self._server.stats()
+
+    async def queue(self) -> int:
+        """Requests waiting in this replica now (cheap; the driver's progress line)."""
+        return self._server.queue_length()
 
     async def info(self) -> dict:
         """``{"pid", "gpu_ids", "node_ip", "calls"}``: where this replica runs, what it served

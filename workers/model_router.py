@@ -2,7 +2,9 @@
 
 :class:`ModelRouter` routes any method name: ``router.call("embed", texts)`` runs
 ``ModelActor.call("embed", texts)`` (``ModelServer.embed``) on the replica with the fewest calls
-in flight from this process (:class:`~objnav_jax.models.balance.LeastLoaded`). A call whose
+in flight from this process (:class:`~objnav_jax.models.balance.LeastLoaded`; on a tie the
+worker's own "home" replica, worker index mod replicas, so that workers that each make one call
+at a time spread over the replicas instead of choosing alike). A call whose
 replica dies (``RayActorError``: killed, out of memory, its node gone) is sent again to another
 replica (the dead one only when it is the only one; Ray restarts it, ``max_restarts``), and
 for ``DOWN_S`` no call of this process goes to the failed replica unless every one failed:
@@ -39,11 +41,12 @@ DOWN_S = 10.0  # seconds a replica that failed under a call is passed over
 class ModelRouter:
     """Calls by method name on the least-loaded of ``handles`` (ModelActor handles), with retries
     on another replica when one dies. ``max_tries``: sends of one call before its last error is
-    raised (default: every replica twice, plus 2)."""
+    raised (default: every replica twice, plus 2); ``home``: the replica preferred on a tie
+    (the worker's index: see :class:`~objnav_jax.models.balance.LeastLoaded`)."""
 
-    def __init__(self, handles: Sequence[Any], max_tries: int | None = None):
+    def __init__(self, handles: Sequence[Any], max_tries: int | None = None, home: int | None = None):
         self.handles = list(handles)
-        self._balance = LeastLoaded(len(self.handles))
+        self._balance = LeastLoaded(len(self.handles), home=home)
         self.max_tries = max_tries if max_tries is not None else 2 * len(self.handles) + 2
         self._lock = threading.Lock()
         self._down_until = [0.0] * len(self.handles)  # time.monotonic() until which a replica is passed over
@@ -79,8 +82,8 @@ class RayModelClient:
     """A ModelClient whose calls go through a :class:`ModelRouter` over ModelActor handles (one
     handle or a list). Methods not written out below are routed by name."""
 
-    def __init__(self, handles: Any):
-        self.router = ModelRouter(handles if isinstance(handles, (list, tuple)) else [handles])
+    def __init__(self, handles: Any, home: int | None = None):
+        self.router = ModelRouter(handles if isinstance(handles, (list, tuple)) else [handles], home=home)
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("_") or name == "router":

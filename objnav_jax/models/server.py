@@ -201,8 +201,14 @@ class ModelServer:
         ]
         return self._call("select_frontier", requests, on_timeout=None)
 
+    def queue_length(self) -> int:
+        """Requests waiting now (cheap: no percentiles; what a progress line polls)."""
+        with self._cond:
+            return sum(len(q) for q in self._pending.values())
+
     def stats(self) -> dict:
-        """``{"queue": requests waiting now, kind: counters}`` for each kind of ``KINDS``."""
+        """``{"queue": requests waiting now, kind: counters}`` for each kind of ``KINDS``
+        (percentiles over the last 10,000 waits per kind: not for polling in a loop)."""
         with self._cond:
             waiting = sum(len(q) for q in self._pending.values())
             return {"queue": waiting} | {k: s.as_dict() for k, s in self._stats.items()}

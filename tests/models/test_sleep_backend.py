@@ -82,3 +82,20 @@ def test_merge_model_stats_adds_up_the_replicas():
     assert merged["embed"]["queue_wait_ms"]["p95"] == 50.0
     single = part(1, {"1": 1}, 1.0, 1.0)
     assert merge_model_stats([single]) == single
+
+
+def test_a_home_spreads_callers_that_each_make_one_call_at_a_time():
+    # four processes' routers over two replicas, each with one call in flight at a time
+    alike = [LeastLoaded(2) for _ in range(4)]
+    homed = [LeastLoaded(2, home=w) for w in range(4)]
+    for routers in (alike, homed):
+        picks = []
+        for lb in routers:
+            i = lb.acquire()
+            picks.append(i)
+            lb.release(i)
+        routers.append(picks)
+    assert alike[-1] == [0, 0, 0, 0]  # same empty counts, same choice: replica 1 idles
+    assert homed[-1] == [0, 1, 0, 1]
+    lb = LeastLoaded(2, home=1)
+    assert [lb.acquire(), lb.acquire()] == [1, 0]  # home busy: the other one
