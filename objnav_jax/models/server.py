@@ -1,8 +1,11 @@
 """The in-process batching model server: every environment's model requests go through it.
 
-Each client call (lists in, lists out) enqueues one request per item. One worker thread serves
+Each client call (lists in, lists out) enqueues one request per item. Worker threads serve
 the queue of each call kind in batches: a batch starts when ``max_batch_size`` requests of a
-kind are waiting or when the oldest has waited ``max_wait_ms``. Callers on several threads (or
+kind are waiting or when the oldest has waited ``max_wait_ms``. Embeddings have a thread of
+their own (``SERVING_GROUPS``): they never wait behind a VLM batch of several seconds (was: one
+thread for all kinds, so each caption's embedding, asked for right after it, queued behind
+whatever VLM batch had started meanwhile). Callers on several threads (or
 the Ray actor's concurrent calls) therefore share batches. Counters per kind go to
 summary.json through ``stats()``.
 """
@@ -35,6 +38,9 @@ from objnav_jax.models.prompts import (
 __all__ = ["KINDS", "ModelServer", "ModelTimeoutError", "build_models", "make_vlm"]
 
 KINDS = ("embed", "caption", "describe_target", "select_frontier")
+# kinds served by one thread each group: the embedder beside the VLM (a kind not named here,
+# e.g. one added later, joins the last group)
+SERVING_GROUPS = (("embed",), ("caption", "describe_target", "select_frontier"))
 BatchFn = Callable[[list[Any]], Sequence[Any]]
 
 
@@ -133,8 +139,15 @@ class ModelServer:
         self._stats = {k: _KindStats() for k in KINDS}
         self._cond = threading.Condition()
         self._closed = False
-        self._thread = threading.Thread(target=self._serve, name="objnav-model-server", daemon=True)
-        self._thread.start()
+        named = {k for group in SERVING_GROUPS for k in group}
+        groups = [list(g) for g in SERVING_GROUPS]
+        groups[-1] += [k for k in self._pending if k not in named]
+        self._threads = [
+            threading.Thread(target=self._serve, args=(tuple(g),), name=f"objnav-model-server-{g[0]}", daemon=True)
+            for g in groups
+        ]
+        for thread in self._threads:
+            thread.start()
 
     # ------------------------------------------------------------------ ModelClient
 
@@ -217,7 +230,8 @@ class ModelServer:
         with self._cond:
             self._closed = True
             self._cond.notify_all()
-        self._thread.join()
+        for thread in self._threads:
+            thread.join()
 
     def __enter__(self) -> Self:
         return self
@@ -250,7 +264,7 @@ class ModelServer:
             self._stats[kind].calls += int(count)
             self._stats[kind].requests += len(requests)
             self._pending[kind].extend(requests)
-            self._cond.notify()
+            self._cond.notify_all()  # one thread per serving group waits on it
         done, _ = wait_futures([r.future for r in requests], timeout=self._timeout_s)
         out = []
         for r in requests:
@@ -263,15 +277,16 @@ class ModelServer:
                 out.append(on_timeout)
         return out
 
-    def _next_batch(self) -> tuple[str, list[_Request]] | None:
-        """Block until some kind has a batch ready; None once closed and drained."""
+    def _next_batch(self, kinds: tuple[str, ...]) -> tuple[str, list[_Request]] | None:
+        """Block until one of ``kinds`` has a batch ready; None once closed and drained."""
         with self._cond:
             while True:
                 now = time.monotonic()
                 ready = [
                     k
                     for k, q in self._pending.items()
-                    if q
+                    if k in kinds
+                    and q
                     and (self._closed or len(q) >= self._caps[k] or now - q[0].enqueued >= self._max_wait_s)
                 ]
                 if ready:
@@ -280,11 +295,11 @@ class ModelServer:
                     return kind, [q.popleft() for _ in range(min(len(q), self._caps[kind]))]
                 if self._closed:
                     return None
-                deadlines = [q[0].enqueued + self._max_wait_s for q in self._pending.values() if q]
+                deadlines = [q[0].enqueued + self._max_wait_s for k, q in self._pending.items() if q and k in kinds]
                 self._cond.wait(timeout=max(min(deadlines) - now, 0.0) if deadlines else None)
 
-    def _serve(self) -> None:
-        while (item := self._next_batch()) is not None:
+    def _serve(self, kinds: tuple[str, ...]) -> None:
+        while (item := self._next_batch(kinds)) is not None:
             kind, batch = item
             batch = [r for r in batch if r.future.set_running_or_notify_cancel()]
             if not batch:
