@@ -37,7 +37,7 @@ The programs compiled for each ``envs_per_replica`` come from a persistent compi
 when the cache is warm): a compile inside a timed row would be counted as episode time.
 
 Usage: ``python scripts/bench_scale.py --json results/bench_scale.json [--replicas 1 2 4 8]
-[--envs-per-replica 2 4] [--time-scale 0.25]``.
+[--envs-per-replica 4] [--extra 8:2] [--time-scale 1.0]`` (rows: the grid, then ``--extra``).
 """
 
 from __future__ import annotations
@@ -195,19 +195,22 @@ def _run(args: argparse.Namespace, out: Path, replicas: int, envs: int) -> dict:
         "placement": {"replica_gpus": [r["gpu_ids"] for r in replica_rows],
                       "worker_gpus": [w["gpu_ids"] for w in summary.get("workers", [])]},
     }
-    row["stops_at"] = _stops_at(row)
     return row
 
 
-def _stops_at(row: dict) -> str:
-    """What limits a row, from its measurements (thresholds stated in docs/ray.md)."""
+def stops_at(row: dict) -> str:
+    """What limits a row, from its measurements, first match: ``this CPU`` (real CPU >= 60 % of
+    the cores), ``driver`` (busy >= 50 %), ``model queue`` (replicas busy >= 80 %), ``routing``
+    (one replica served >= 1.5x another and the row scales below 80 % of linear), else
+    ``environments`` (the replicas wait for requests: more environments per replica help)."""
     if row["real_cpu_fraction"] is not None and row["real_cpu_fraction"] >= 0.6:
         return "this CPU"
     if row["driver_busy"] is not None and row["driver_busy"] >= 0.5:
         return "driver"
     if row["replica_busy"] is not None and row["replica_busy"] >= 0.8:
         return "model queue"
-    if row["routing_imbalance"] is not None and row["routing_imbalance"] >= 1.5:
+    efficiency = row.get("scaling_efficiency")
+    if (row["routing_imbalance"] or 0) >= 1.5 and efficiency is not None and efficiency < 0.8:
         return "routing"
     return "environments"
 
@@ -217,9 +220,10 @@ def main() -> None:
     parser.add_argument("--json", type=Path, required=True)
     parser.add_argument("--config", default="configs/procedural.yaml")
     parser.add_argument("--replicas", type=int, nargs="+", default=[1, 2, 4, 8])
-    parser.add_argument("--envs-per-replica", type=int, nargs="+", default=[2, 4])
+    parser.add_argument("--envs-per-replica", type=int, nargs="+", default=[4])
+    parser.add_argument("--extra", nargs="*", default=["8:2"], help="more rows, REPLICAS:ENVS_PER_REPLICA")
     parser.add_argument("--no-warmup", action="store_true", help="the compile cache is warm for these shapes")
-    parser.add_argument("--time-scale", type=float, default=0.25, help="real seconds per simulated second")
+    parser.add_argument("--time-scale", type=float, default=1.0, help="real seconds per simulated second")
     parser.add_argument("--max-steps", type=int, default=30)
     parser.add_argument("--reselect", type=int, default=10, help="agent.reselect_every_steps")
     parser.add_argument("--episodes-per-env", type=int, default=2)
@@ -230,22 +234,27 @@ def main() -> None:
 
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench_scale_") as tmp:
-        for envs in [] if args.no_warmup else args.envs_per_replica:
+        grid = [(r, e) for r in args.replicas for e in args.envs_per_replica]
+        grid += [tuple(int(x) for x in item.split(":")) for item in args.extra]
+        for envs in [] if args.no_warmup else sorted({e for _, e in grid}):
             print(f"warm-up run, {envs} environments (fills the compile cache; not timed)", file=sys.stderr)
             _run(args, Path(tmp) / f"warm-{envs}", 1, envs)
-        for replicas in args.replicas:
-            for envs in args.envs_per_replica:
-                row = _run(args, Path(tmp) / f"r{replicas}-e{envs}", replicas, envs)
-                rows.append(row)
-                print(json.dumps({k: row[k] for k in ("replicas", "envs_per_replica", "episodes_per_hour",
-                                                       "replica_busy", "real_cpu_fraction", "stops_at")}),
-                      file=sys.stderr)
-    base = {r["envs_per_replica"]: r for r in rows if r["replicas"] == min(args.replicas)}
+        for replicas, envs in grid:
+            row = _run(args, Path(tmp) / f"r{replicas}-e{envs}", replicas, envs)
+            rows.append(row)
+            print(json.dumps({k: row[k] for k in ("replicas", "envs_per_replica", "episodes_per_hour",
+                                                   "replica_busy", "real_cpu_fraction", "routing_imbalance")}),
+                  file=sys.stderr)
+    base = {}
+    for r in rows:  # the fewest replicas of each envs_per_replica is the base of its curve
+        if r["envs_per_replica"] not in base or r["replicas"] < base[r["envs_per_replica"]]["replicas"]:
+            base[r["envs_per_replica"]] = r
     for r in rows:
         b = base.get(r["envs_per_replica"])
         r["scaling_efficiency"] = (round(r["env_steps_per_hour"] / (b["env_steps_per_hour"] * r["replicas"]
                                                                       / b["replicas"]), 3)
                                    if b and b["env_steps_per_hour"] and r["env_steps_per_hour"] else None)
+        r["stops_at"] = stops_at(r)
     eight = [r for r in rows if r["replicas"] == 8 and r["env_steps_per_hour"]]
     best = max(eight, key=lambda r: r["env_steps_per_hour"]) if eight else None
     report = {
