@@ -485,10 +485,12 @@ def _replica_summary(model_actors: list, names: list[str] | None, workers: list[
     if not model_actors:
         return None
     replicas = []
-    for handle, name in zip(model_actors, names or []):
+    asked = [[h.info.remote(), h.stats.remote()] for h in model_actors]  # all at once: one 30 s bound
+    deadline = time.monotonic() + 30.0
+    for handle, name, refs in zip(model_actors, names or [], asked):
         row: dict = {"name": name, "gpu_ids": None, "pid": None, "calls": None, "requests": None, "restarts": None}
         try:
-            info, stats = ray.get([handle.info.remote(), handle.stats.remote()], timeout=30)
+            info, stats = ray.get(refs, timeout=max(0.1, deadline - time.monotonic()))
             row |= {"gpu_ids": info["gpu_ids"], "pid": info["pid"], "calls": info["calls"],
                     "requests": sum(v["requests"] for v in stats.values() if isinstance(v, dict))}
         except RayError:
