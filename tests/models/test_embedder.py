@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from objnav_jax.categories import CATEGORIES, CATEGORY_TO_ID
+from objnav_jax.categories import ALL_CATEGORIES, CATEGORIES, CATEGORY_TO_ID
 from objnav_jax.errors import UserError
 from objnav_jax.models import FrameSet, GroundTruthCaptioner, describe_labels, load_target_descriptions
 from objnav_jax.models.embedder import resolve_embedder_path
@@ -75,7 +75,7 @@ def test_captioner_needs_semantic_frames():
 
 def test_target_description_file_covers_every_category():
     d = load_target_descriptions()
-    assert list(d) == list(CATEGORIES) and all(len(s.split()) > 8 for s in d.values())
+    assert list(d) == list(ALL_CATEGORIES) and all(len(s.split()) > 8 for s in d.values())  # MP3D's extras too
 
 
 def test_unknown_embedder_path_is_a_user_error(tmp_path):

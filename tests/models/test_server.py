@@ -215,7 +215,8 @@ def test_replicas_share_the_calls_and_any_method_is_routed_by_name(tmp_path):
         served = [ray.get(h.info.remote())["calls"] for h in handles]
         assert served == [2, 2] and client.stats()["caption"]["requests"] == 4
         assert client.describe_target(["bed"], PROMPTS.describe_target) == [TARGETS["bed"]]
-        with pytest.raises(AttributeError, match="detect"):  # a method by name reaches the server
+        assert client.queue_length() == 0  # a method not written out is routed by name
+        with pytest.raises(UserError, match="no detector is served"):  # detect reaches a replica's server
             client.detect([np.zeros((8, 8, 3), np.uint8)])
         client.close()
     finally:
