@@ -105,6 +105,15 @@ def test_backend_errors_reach_the_caller():
         assert models.caption([_frame_set("bed")], PROMPTS.caption)[0].startswith("A robot")  # still serving
 
 
+def _in_threads(call, n: int) -> None:
+    """call(0) .. call(n - 1), each on a thread of its own, all at once; returns when all end."""
+    threads = [threading.Thread(target=call, args=(i,)) for i in range(n)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+
+
 def _select_args(i, map_images):
     sem, val, points = map_images
     sem = np.roll(sem, 7 * i, axis=1)  # a different map per caller
@@ -129,11 +138,7 @@ def test_concurrent_callers_share_batches_and_get_their_own_replies(tiny_vlm, ma
                 [sem], [val], [points], [info], PROMPTS.select_frontier, ["bed"]
             )[0]
 
-        threads = [threading.Thread(target=call, args=(i,)) for i in range(n)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
+        _in_threads(call, n)
         st = models.stats()["select_frontier"]
     assert st["calls"] == n and st["requests"] == n
     assert st["batches"] < n and max(int(k) for k in st["batch_size_hist"]) <= 4
@@ -147,8 +152,10 @@ def test_ray_model_actor_serves_the_same_calls(tmp_path, tiny_detector_dirs):
     from objnav_jax_workers.model_actor import RayModelClient, create_model_actor
 
     # the offline models and the tiny OWLv2 (one cluster start for both kinds of call)
+    # a batch starts when the 4 callers are in (or after 1 s): detect's default wait is 0
     cfg = load_config(None, ["vlm.max_batch_size=4", "vlm.max_wait_ms=1000", f"vlm.cache_dir={tmp_path}",
                              "detection.mode=model", "detection.backend=owlv2", "detection.threshold=0",
+                             "detection.max_batch_size=4", "detection.max_wait_ms=1000",
                              f"detection.model={tiny_detector_dirs['owlv2']}"])
     rng = np.random.default_rng(3)
     frames = [(rng.integers(0, 256, (48, 64, 3), dtype=np.uint8), np.full((48, 64), 3.0, np.float32))
@@ -165,11 +172,7 @@ def test_ray_model_actor_serves_the_same_calls(tmp_path, tiny_detector_dirs):
             captions[i] = client.caption([sets[i]], PROMPTS.caption)[0]
             labels[i] = client.detect([frames[i][0]], [frames[i][1]])[0]
 
-        threads = [threading.Thread(target=call, args=(i,)) for i in range(len(sets))]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
+        _in_threads(call, len(sets))
         assert captions == [describe_labels(s.semantic) for s in sets]
         assert client.describe_target(["bed"], PROMPTS.describe_target) == [TARGETS["bed"]]
         st = client.stats()["caption"]
@@ -205,11 +208,7 @@ def test_replicas_share_the_calls_and_any_method_is_routed_by_name(tmp_path):
             gate.wait()
             captions[i] = client.caption([sets[i]], PROMPTS.caption)[0]
 
-        threads = [threading.Thread(target=call, args=(i,)) for i in range(len(sets))]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
+        _in_threads(call, len(sets))
         assert captions == [describe_labels(s.semantic) for s in sets]
         assert sorted(client.router.sent()) == [2, 2]  # 4 calls, least-loaded: 2 on each
         served = [ray.get(h.info.remote())["calls"] for h in handles]
