@@ -60,7 +60,8 @@ def jit_stage_costs(cfg, episode, steps: int = 200) -> dict[str, float]:
             def body(t, c):
                 sim, st, acc = c
                 views, pose = core.observe(rs, sim)
-                acc = acc + views.depth[0, 0]
+                # the whole images, so that the render's pixel stage is charged to this stage
+                acc = acc + views.depth.sum() + views.semantic.sum()
                 if stages >= 2:
                     st, (_, _, here) = kernels.perceive(sp.spec, sp.nav, sp.planner, None, st, views.depth,
                                                         views.semantic, pose, jnp.bool_(False), jnp.float32(0.0),

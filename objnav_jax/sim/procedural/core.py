@@ -88,7 +88,24 @@ def observe(params: SimParams, state: SimState) -> tuple[Views, jax.Array]:
     """(images, episode-frame pose f32 [3]) of one slot. The two render stages are kept apart:
     fused, XLA on a CPU recomputes work per pixel (ProceduralEnv jits them separately)."""
     recs = lax.optimization_barrier(records(params, state))
-    return pixels(params, recs), pose(state)
+    return _materialized(pixels(params, recs), pose(state))
+
+
+def _materialized(views: Views, where: jax.Array) -> tuple[Views, jax.Array]:
+    """The per-pixel depth, semantic and instance images computed once, as arrays.
+
+    Left to itself XLA:CPU fuses the pixel stage into every consumer in the same program (the
+    jitted rollout's map fusion reads depth in four passes) and recomputes it in each: 0.4 ms
+    more per slot-step at 160 x 120 (docs/maps-fusion.md). A conditional's result is an array;
+    its other branch (a non-finite pose: NaN depth, which the map ignores) keeps XLA from
+    folding it away. ``lax.optimization_barrier`` does not stop this fusion."""
+
+    def unseen(depth, semantic, instance):
+        return jnp.full_like(depth, jnp.nan), semantic, instance
+
+    images = (views.depth, views.semantic, views.instance)
+    depth, semantic, instance = lax.cond(jnp.all(jnp.isfinite(where)), lambda *a: a, unseen, *images)
+    return views._replace(depth=depth, semantic=semantic, instance=instance), where
 
 
 def step(params: SimParams, state: SimState, action: jax.Array) -> tuple[SimState, jax.Array]:
