@@ -54,8 +54,9 @@ Splat = Literal["set", "add", "max"]
 
 
 # Pixel count from which one scatter into [2, C, h, w] planes (obstacle flag x channel) beats two
-# scatters into the [C, h, w] window (each pixel's channel, then its obstacle cell): a scatter
-# and its index pass cost ~2 ns per pixel on one core, the extra planes ~0.1 ms per window.
+# scatters into smaller planes (each point's cell into [2, h, w], obstacle flag x point; each
+# labelled point's cell into the [C - 4, h, w] category channels): a scatter and its index pass
+# cost ~2 ns per pixel on one core, the extra planes ~0.1 ms per window.
 ONE_SCATTER_MIN_PIXELS = 65536
 
 
@@ -64,10 +65,11 @@ def _point_targets(spec: MapSpec, depth, semantic, pose, origin, shape) -> tuple
 
     Each point marks its category channel where it is labelled (a category above the floor
     band), else the explored channel, and the obstacle channel where it is in the obstacle
-    height band. Below ``ONE_SCATTER_MIN_PIXELS`` pixels: two arrays into the [C, h, w] window
-    (the point's channel, then its obstacle cell); from there one array into [2, C, h, w]
-    planes, plane (o, k) holding the points of channel k with obstacle flag o (the pixels'
-    scatters cost per index, the planes' OR per cell; :func:`window_update` merges them)."""
+    height band. From ``ONE_SCATTER_MIN_PIXELS`` pixels: one array into [2, C, h, w] planes,
+    plane (o, k) holding the points of channel k with obstacle flag o. Below it two arrays:
+    every point's cell into [2, h, w] planes (plane 1 the obstacle points, plane 0 the others),
+    then each labelled point's cell into the [C - 4, h, w] category channels. The pixels'
+    scatters cost per index, the planes' OR per cell; :func:`window_update` merges them."""
     right, up = pixel_rays(spec)
     hit = jnp.isfinite(depth) & (depth > 0.0) & (depth < spec.max_depth_m)
     z = jnp.where(hit, depth, 0.0).astype(jnp.float32)
@@ -89,30 +91,24 @@ def _point_targets(spec: MapSpec, depth, semantic, pose, origin, shape) -> tuple
     label = semantic.astype(jnp.int32)
     labelled = (label >= 1) & (label <= channels - CATEGORY_OFFSET)
     labelled = labelled & (rise > spec.floor_band_m - spec.camera_height_m)
-    channel = jnp.where(labelled, CATEGORY_OFFSET + label - 1, EXPLORED)
     # 1-D index arrays, one scatter each: XLA:CPU scatters a 2-D or concatenated index array
     # several times slower (docs/maps-fusion.md)
     if spec.height * spec.width >= ONE_SCATTER_MIN_PIXELS:
-        channel = channel + jnp.where(obstacle, channels, 0)
+        channel = jnp.where(labelled, CATEGORY_OFFSET + label - 1, EXPLORED) + jnp.where(obstacle, channels, 0)
         return (jnp.where(inside, channel * plane + flat, 2 * channels * plane).reshape(-1),)
-    drop = channels * plane
+    categories = channels - CATEGORY_OFFSET
     return (
-        jnp.where(inside, channel * plane + flat, drop).reshape(-1),
-        jnp.where(inside & obstacle, OBSTACLE * plane + flat, drop).reshape(-1),
+        jnp.where(inside, jnp.where(obstacle, plane, 0) + flat, 2 * plane).reshape(-1),
+        jnp.where(inside & labelled, (label - 1) * plane + flat, categories * plane).reshape(-1),
     )
 
 
-def _splat(targets: tuple[jnp.ndarray, ...], size: int, splat: Splat) -> jnp.ndarray:
+def _splat(targets: jnp.ndarray, size: int, splat: Splat) -> jnp.ndarray:
     """u8 [size]: 1 at every index of the i32 1-D ``targets`` (out-of-range ones dropped)."""
     if splat == "add":
-        counts = jnp.zeros(size, jnp.int32)
-        for t in targets:
-            counts = counts.at[t].add(1, mode="drop")
-        return (counts > 0).astype(jnp.uint8)
+        return (jnp.zeros(size, jnp.int32).at[targets].add(1, mode="drop") > 0).astype(jnp.uint8)
     out = jnp.zeros(size, jnp.uint8)
-    for t in targets:
-        out = out.at[t].set(1, mode="drop") if splat == "set" else out.at[t].max(jnp.uint8(1), mode="drop")
-    return out
+    return out.at[targets].set(1, mode="drop") if splat == "set" else out.at[targets].max(jnp.uint8(1), mode="drop")
 
 
 def window_update(
@@ -127,9 +123,18 @@ def window_update(
     origin = window_origin(spec, pose, shape)
     channels = spec.num_channels
     targets = _point_targets(spec, depth, semantic, pose, origin, shape)
-    planes = len(targets) == 1
-    size = (2 if planes else 1) * channels * shape[0] * shape[1]
-    marks = _splat(targets, size, splat).reshape(-1, channels, *shape)
+    plane = shape[0] * shape[1]
+    if len(targets) == 1:  # [2, C, h, w]: (obstacle flag, channel)
+        marks = _splat(targets[0], 2 * channels * plane, splat).reshape(2, channels, *shape)
+        new = marks[0] | marks[1]  # EXPLORED holds the unlabelled points only, so far
+        points, obstacle = new[EXPLORED], marks[1, EXPLORED]
+        for k in range(CATEGORY_OFFSET, channels):
+            points, obstacle = points | new[k], obstacle | marks[1, k]
+    else:  # [2, h, w] (obstacle flag) and the [C - 4, h, w] category channels
+        flags = _splat(targets[0], 2 * plane, splat).reshape(2, *shape)
+        points, obstacle = flags[0] | flags[1], flags[1]
+        categories = _splat(targets[1], (channels - CATEGORY_OFFSET) * plane, splat)
+        new = categories.reshape(channels - CATEGORY_OFFSET, *shape)
     free, _ = view_cone(spec, column_free_depth(spec, depth, integer_reductions=True), pose, origin, shape,
                         with_angle=False, lookup_apart=True)
     agent = jnp.floor(pose_to_cell(spec, pose)).astype(jnp.int32) - origin
@@ -139,16 +144,10 @@ def window_update(
         jnp.abs(cols - agent[1]) <= spec.location_radius_cells
     )
     near = near.astype(jnp.uint8)
-    # new: the category channels; EXPLORED holds the unlabelled points only, so far
-    new = marks[0] | marks[1] if planes else marks[0]
-    explored = new[EXPLORED] | free.astype(jnp.uint8)
-    obstacle = marks[1, EXPLORED] if planes else new[OBSTACLE]
-    for k in range(CATEGORY_OFFSET, channels):
-        explored = explored | new[k]
-        if planes:
-            obstacle = obstacle | marks[1, k]
-    head = jnp.stack([obstacle, explored, near, near])  # OBSTACLE, EXPLORED, CURRENT, VISITED
-    return origin, lax.dynamic_update_slice(new, head, (jnp.int32(0), jnp.int32(0), jnp.int32(0)))
+    head = jnp.stack([obstacle, points | free.astype(jnp.uint8), near, near])  # OBSTACLE, EXPLORED, CURRENT, VISITED
+    if new.shape[0] == channels:
+        return origin, lax.dynamic_update_slice(new, head, (jnp.int32(0), jnp.int32(0), jnp.int32(0)))
+    return origin, jnp.concatenate([head, new])
 
 
 def merge_window(grid: jnp.ndarray, lead: tuple, origin: jnp.ndarray, new: jnp.ndarray) -> jnp.ndarray:
