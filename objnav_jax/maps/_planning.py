@@ -43,7 +43,13 @@ __all__ = [
 # The action codes of next_action: habitat-lab's ObjectNav order (objnav_jax.sim uses these).
 STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
 
-# Stand-in for +inf inside the sweeps: keeps the quadratic update free of inf - inf.
+# The sweeps hold distances in fixed point: int32 units of 2^-16 cells (1.5e-5 cells, finer than
+# float32's ulp beyond 256 cells, so the rounding of hundreds of updates along a path stays
+# below 1e-3 cells); _BIG_FIXED stands in for +inf (it and one more step stay below 2^31). A
+# field reaching _LIMIT_FIXED (16384 cells) is solved again in float32 (_BIG: +inf there).
+_FIXED_ONE = 1 << 16
+_BIG_FIXED = np.int32(2**31 - 2**18)
+_LIMIT_FIXED = np.int32(2**30)
 _BIG = np.float32(1e10)
 
 # Cap on sweep rounds (4 directional sweeps each). 600 x 600 apartments converge in ~5-10
@@ -142,89 +148,120 @@ def _cyclic_tables(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return grid_of_a, flip, a_of_grid
 
 
+@cache
+def _buffer_tables(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tables of the sweep buffers of an n x m grid padded to n x (m + 1) (numpy, once per shape).
+
+    A sweep buffer [m + 3, n + 2] holds layout row k (of the padded grid's m + 1 rows) at buffer
+    row k + 1, lanes at 1..n; its rows 0 and m + 2 and lanes 0 and n + 1 are never written
+    (the stand-in for +inf; flat index 0 is such a cell). Returns the flat padded-grid index of
+    each A slot [m + 1, n], the flat buffer index of each slot of the other layout's buffer
+    (``to_other``: a gather of a buffer through it gives the other layout's buffer), and the flat
+    buffer index of each grid cell [n, m] in layout A and in layout B."""
+    mp = m + 1
+    grid_of_a, flip, a_of_grid = _cyclic_tables(n, mp)
+    frame = np.zeros((mp + 2, n + 2), np.int64)
+    inner = ((np.arange(mp)[:, None] + 1) * (n + 2) + np.arange(n)[None, :] + 1).reshape(-1)
+    frame[1:-1, 1:-1] = inner.reshape(mp, n)
+    to_other = np.zeros_like(frame)
+    # A slot s holds the cell of B slot flip[s] (an involution)
+    to_other.reshape(-1)[inner[flip.reshape(-1)]] = inner
+    a_slot = a_of_grid.reshape(n, mp)[:, :m].reshape(-1)
+    buf_a = inner[a_slot].reshape(n, m).astype(np.int32)
+    buf_b = inner[flip.reshape(-1)[a_slot]].reshape(n, m).astype(np.int32)
+    return grid_of_a, to_other.astype(np.int32), buf_a, buf_b
+
+
 def _eikonal(ax: jnp.ndarray, ay: jnp.ndarray) -> jnp.ndarray:
-    """First-order upwind Eikonal update (unit speed, dx = 1) from the smaller neighbour per axis."""
+    """First-order upwind Eikonal update (unit speed, dx = 1) from the smaller neighbour per axis,
+    float32: ``a + 0.5 * (d + sqrt(2 - d^2))``, d = min(b - a, 1), rounds once on the large value
+    (``0.5 * (a + b + sqrt(...))`` rounds the large sum a + b as well)."""
     a = jnp.minimum(ax, ay)
-    b = jnp.minimum(jnp.maximum(ax, ay), a + 1.0)
-    return 0.5 * (a + b + jnp.sqrt(2.0 - (a - b) ** 2))
+    d = jnp.minimum(jnp.maximum(ax, ay) - a, 1.0)
+    return a + 0.5 * (d + jnp.sqrt(2.0 - d * d))
 
 
-def _relax(buf: jnp.ndarray, active: jnp.ndarray, k, win: jnp.ndarray) -> jnp.ndarray:
-    """Relax layout row k of every map of ``buf`` f32 [B, m + 2, n + 2] (buffer row k + 1;
-    lanes 0 and n + 1 are ``_BIG``) in place, from ``win`` f32 [B, 3, n + 2], copies of layout
-    rows k - 1, k and k + 1; active bool [B, m, n] (the current layout's). Slot [k, i] (cell
-    (i, j), j = (k - i) mod m) has its column neighbours (i, j -+ 1) at [k -+ 1, i], none
-    across the wrap (j = 0 or m - 1), and its row neighbours (i -+ 1, j) at [k -+ 1, i -+ 1].
-    Everything is read from the copies: a read of ``buf`` itself next to the row write makes
-    LLVM's overlap check fall back to scalar code."""
-    m, n = buf.shape[1] - 2, buf.shape[2] - 2
+def _eikonal_fixed(ax: jnp.ndarray, ay: jnp.ndarray) -> jnp.ndarray:
+    """:func:`_eikonal` on int32 fixed-point distances (units of 2^-16 cells): the difference
+    b - a (exact, at most one cell) in float32, the increment rounded to the nearest unit and
+    added exactly. d = 1 (a one-sided update) adds exactly one cell."""
+    a = jnp.minimum(ax, ay)
+    d = jnp.minimum(jnp.maximum(ax, ay) - a, _FIXED_ONE).astype(jnp.float32) * np.float32(1.0 / _FIXED_ONE)
+    step = (d + jnp.sqrt(2.0 - d * d)) * np.float32(_FIXED_ONE // 2) + 0.5  # > 0: the cast floors
+    return a + step.astype(jnp.int32)
+
+
+def _relax(buf: jnp.ndarray, active: jnp.ndarray, k, win: jnp.ndarray, update) -> jnp.ndarray:
+    """Relax layout row k of every map of ``buf`` [B, mp + 2, n + 2] (buffer row k + 1) in place,
+    from ``win`` [B, 3, n + 2], copies of layout rows k - 1, k and k + 1 (lanes 0 and n + 1 stand
+    for +inf); active bool [B, mp, n] (the current layout's). Slot [k, i] (cell (i, j), j = (k - i)
+    mod mp) has its column neighbours (i, j -+ 1) at [k -+ 1, i] and its row neighbours
+    (i -+ 1, j) at [k -+ 1, i -+ 1]. The padding column j = mp - 1 stands for +inf, so the wrap
+    j = 0 <-> mp - 1 needs no mask. Everything is read from the copies: a read of ``buf`` itself
+    next to the row write makes LLVM's overlap check fall back to scalar code."""
+    n = buf.shape[2] - 2
     prev, cur, nxt = win[:, 0], win[:, 1, 1 : n + 1], win[:, 2]
-    lanes = np.arange(n, dtype=np.int32)
-    left = jnp.where(jnp.asarray(lanes % m) == k, _BIG, prev[:, 1 : n + 1])  # j = 0: i = k mod m
-    right = jnp.where(jnp.asarray((lanes - 1) % m) == k, _BIG, nxt[:, 1 : n + 1])  # j = m - 1
-    ax = jnp.minimum(left, right)
+    ax = jnp.minimum(prev[:, 1 : n + 1], nxt[:, 1 : n + 1])
     ay = jnp.minimum(prev[:, :n], nxt[:, 2:])
     act = jax.lax.dynamic_index_in_dim(active, k, axis=1, keepdims=False)
-    new = jnp.where(act, jnp.minimum(cur, _eikonal(ax, ay)), cur)
+    new = jnp.where(act, jnp.minimum(cur, update(ax, ay)), cur)
     return jax.lax.dynamic_update_slice(buf, new[:, None, :], (0, k + 1, 1))
 
 
-def _sweeps(buf: jnp.ndarray, active: jnp.ndarray, unroll: int) -> jnp.ndarray:
-    """A forward and a reverse Gauss-Seidel sweep over the layout rows of ``buf`` f32
-    [B, m + 2, n + 2] (layout row k at buffer row k + 1; rows 0 and m + 1 unused), in place.
+def _sweeps(buf: jnp.ndarray, active: jnp.ndarray, unroll: int, update) -> jnp.ndarray:
+    """A forward and a reverse Gauss-Seidel sweep over the layout rows of ``buf`` [B, mp + 2,
+    n + 2] (layout row k at buffer row k + 1; rows 0 and mp + 1 unused), in place.
 
     Cells of one row are independent; each row reads its neighbour rows, the one before updated
-    in this sweep, the one after not yet. Across the cyclic wrap (row m - 1 before row 0) a row
+    in this sweep, the one after not yet. Across the cyclic wrap (row mp - 1 before row 0) a row
     reads the neighbour as it was before the sweep (information crosses the wrap one sweep
     late), kept in the loop's carry. Each step reads one window of three rows and writes one
     row, so XLA:CPU updates the buffer in place (a view of the buffer read after a write to it,
-    or any other read of it inside the loop such as a change flag, makes it copy the whole
-    buffer every step)."""
-    m = buf.shape[1] - 2
+    or any other read of it inside the loop such as a change flag, even one computed from the
+    window copy, makes it copy the whole buffer every step)."""
+    mp = buf.shape[1] - 2
 
     def sweep(buf, reverse):
         def body(t, carry):
             b, before_first, before_last = carry
-            k = m - 1 - t if reverse else t
+            k = mp - 1 - t if reverse else t
             win = jax.lax.dynamic_slice_in_dim(b, k, 3, axis=1)  # layout rows k - 1, k, k + 1
             win = jnp.stack([jnp.where(k == 0, before_last, win[:, 0]), win[:, 1],
-                             jnp.where(k == m - 1, before_first, win[:, 2])], axis=1)
-            return _relax(b, active, k, win), before_first, before_last
+                             jnp.where(k == mp - 1, before_first, win[:, 2])], axis=1)
+            return _relax(b, active, k, win, update), before_first, before_last
 
-        carry = (buf, buf[:, 1], buf[:, m])  # layout rows 0 and m - 1 before the sweep
-        return jax.lax.fori_loop(0, m, body, carry, unroll=unroll)[0]
+        carry = (buf, buf[:, 1], buf[:, mp])  # layout rows 0 and mp - 1 before the sweep
+        return jax.lax.fori_loop(0, mp, body, carry, unroll=unroll)[0]
 
     return sweep(sweep(buf, False), True)
 
 
-def _solve(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int) -> jnp.ndarray:
-    """geodesic_distance of bool [B, N, M] maps solved together: each loop step relaxes one
-    layout row of every map (the loop's cost per step is shared), until no map changes."""
+def _solve_in(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int, fixed: bool):
+    """(distances [B, n, m] in the sweeps' number type, where the padded grid's table says) of
+    bool [B, n, m] maps solved together: each loop step relaxes one layout row of every map."""
     batch, n, m = trav.shape
-    grid_of_a, flip, a_of_grid = _cyclic_tables(n, m)
-    # a sweep buffer [m + 2, n + 2] holds layout row k at buffer row k + 1, lanes at 1..n; its
-    # rows 0 and m + 1 and lanes 0 and n + 1 are _BIG (flat index 0 is such a cell)
-    frame = np.zeros((m + 2, n + 2), np.int64)
-    frame[1:-1, 1:-1] = (np.arange(m)[:, None] + 1) * (n + 2) + np.arange(n)[None, :] + 1
-    # the other layout's buffer, gathered from this one's
-    to_other = np.zeros_like(frame)
-    slot = flip.reshape(m, n)  # A slot [k, i] holds the cell of B slot flip[k, i] (an involution)
-    to_other.reshape(-1)[frame[1:-1, 1:-1].reshape(-1)[slot.reshape(-1)]] = frame[1:-1, 1:-1].reshape(-1)
-    to_other = to_other.astype(np.int32)
+    grid_of_a, to_other, buf_a, buf_b = _buffer_tables(n, m)
+    mp = m + 1
+    big, zero = (_BIG_FIXED, np.int32(0)) if fixed else (_BIG, np.float32(0.0))
+    update = _eikonal_fixed if fixed else _eikonal
+    as_int = (lambda x: x) if fixed else partial(jax.lax.bitcast_convert_type, new_dtype=jnp.int32)
 
     def permute(x, table):  # [B, ...] flat through an index table -> [B, *table.shape]
         return x.reshape(batch, -1)[:, table.reshape(-1)].reshape(batch, *table.shape)
 
-    active = permute(trav & ~goal, grid_of_a)
-    actives = jnp.stack([active, permute(active, flip)])  # layouts A and B
-    init = permute(jnp.where(goal, jnp.float32(0.0), _BIG).astype(jnp.float32), grid_of_a)
-    as_int = partial(jax.lax.bitcast_convert_type, new_dtype=jnp.int32)
+    pad = ((0, 0), (0, 0), (0, 1))  # the column j = m: not traversible, +inf
+    active = permute(jnp.pad(trav & ~goal, pad), grid_of_a)  # layout A [B, mp, n]
+    active_frame = jnp.pad(active, ((0, 0), (1, 1), (1, 1)))
+    active_b = permute(active_frame, to_other)[:, 1:-1, 1:-1]
+    actives = jnp.stack([active, active_b])
+    init = jnp.where(jnp.pad(goal, pad), zero, big)
+    buf = jnp.pad(permute(init, grid_of_a), ((0, 0), (1, 1), (1, 1)), constant_values=big)
 
     def half_round(state):
         buf, steps, _ = state
-        out = _sweeps(buf, actives[steps % 2], unroll)
-        # values only fall; the bits of non-negative floats order as the floats (an integer
-        # reduction, which XLA:CPU fuses with the subtraction)
+        out = _sweeps(buf, actives[steps % 2], unroll, update)
+        # values only fall (for floats: the bits of non-negative floats order as the floats; an
+        # integer reduction, which XLA:CPU fuses with the subtraction)
         changed = jnp.max(as_int(buf) - as_int(out)) > 0
         # the columns flip: the other two sweep orders come next
         return permute(out, to_other), steps + 1, changed
@@ -233,13 +270,27 @@ def _solve(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int) -
         _, steps, changed = state
         return changed & (steps < 2 * max_rounds)
 
-    buf = jnp.pad(init, ((0, 0), (1, 1), (1, 1)), constant_values=_BIG)
     buf, steps, _ = jax.lax.while_loop(not_done, half_round, (buf, jnp.int32(0), jnp.bool_(True)))
-    values = buf[:, 1:-1, 1:-1]
-    # after an odd number of half rounds the values are in the flipped layout
-    values = jnp.where(steps % 2 == 1, permute(values, flip), values)
-    dist = values.reshape(batch, -1)[:, a_of_grid.reshape(-1)].reshape(batch, n, m)
-    return jnp.where(dist >= 0.5 * _BIG, jnp.float32(jnp.inf), dist).astype(jnp.float32)
+    # after an odd number of half rounds the values are in layout B
+    table = jnp.where(steps % 2 == 1, jnp.asarray(buf_b), jnp.asarray(buf_a))
+    return buf.reshape(batch, -1)[:, table]
+
+
+def _solve(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int) -> jnp.ndarray:
+    """geodesic_distance of bool [B, N, M] maps solved together, in fixed point; solved again
+    in float32 when some distance reaches _LIMIT_FIXED (16384 cells: the fixed point's range)."""
+    fixed = _solve_in(trav, goal, max_rounds, unroll, fixed=True)
+    far = jnp.any((fixed >= _LIMIT_FIXED) & (fixed < _BIG_FIXED))
+
+    def in_float(_):
+        dist = _solve_in(trav, goal, max_rounds, unroll, fixed=False)
+        return jnp.where(dist >= 0.5 * _BIG, jnp.float32(jnp.inf), dist)
+
+    def from_fixed(_):
+        dist = fixed.astype(jnp.float32) * np.float32(1.0 / _FIXED_ONE)
+        return jnp.where(fixed >= _LIMIT_FIXED, jnp.float32(jnp.inf), dist)
+
+    return jax.lax.cond(far, in_float, from_fixed, None)
 
 
 @cache

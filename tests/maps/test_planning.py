@@ -213,23 +213,59 @@ def test_mark_collision_patch_in_front():
     assert not edge.any()  # all in front lies outside the map
 
 
-def test_geodesic_bit_identical_to_the_solver_before():
-    """The in-place sweeps reach the very fixed point of the solver before issue 28 (a copy in
-    tests/maps/before_kernels.py): equal bit for bit, also on non-square and thin maps."""
-    from tests.maps import before_kernels
+def test_geodesic_within_1e3_cells_of_skfmm_order1_on_apartments():
+    """The fixed-point sweeps (issue 28) keep the rounding of hundreds of updates along a path
+    below 1e-3 cells on 600 x 600 apartments (float32 sweeps reached 2-3e-3): the maps of
+    scripts/bench_maps.py's geodesic_apartment op at batch 8 (seed 8)."""
+    rng = np.random.default_rng(8)
+    trav = [apartment(rng) for _ in range(8)]
+    goal = [random_goal(rng, t, radius=2) for t in trav]
+    worst = 0.0
+    for t, g in zip(trav, goal, strict=True):
+        ours = np.asarray(_geo(t, g))
+        ref = geodesic_skfmm(t, g, order=1)
+        reach = np.isfinite(ref)
+        np.testing.assert_array_equal(np.isfinite(ours), reach)
+        worst = max(worst, float(np.abs(ours[reach] - ref[reach]).max()))
+    assert worst <= 1e-3, worst
 
-    old = jax.jit(before_kernels.geodesic_distance)
+
+def test_geodesic_long_path_falls_back_to_float32():
+    """A serpentine corridor longer than the fixed point's range (16384 cells): solved again in
+    float32, still equal to scikit-fmm (and finite to its far end)."""
+    trav = np.ones((201, 201), bool)
+    trav[1::2, :] = False  # walls on odd rows, with a gap at alternating ends
+    trav[1::4, -1] = True
+    trav[3::4, 0] = True
+    goal = np.zeros_like(trav)
+    goal[0, 0] = True
+    ours = assert_matches_skfmm(trav, goal)
+    assert ours[-1, -1] > 16384 and np.isfinite(ours).sum() == trav.sum()
+
+
+def test_geodesic_fixed_point_update_matches_float():
+    """The fixed-point update against the float64 formula: within one unit (2^-16 cells), and a
+    one-sided update (neighbours a cell or more apart) adds exactly one cell."""
+    from objnav_jax.maps._planning import _FIXED_ONE, _eikonal_fixed
+
+    rng = np.random.default_rng(0)
+    ax = rng.integers(0, 20000 * _FIXED_ONE, 4096).astype(np.int32)
+    ay = (ax + rng.integers(-2 * _FIXED_ONE, 2 * _FIXED_ONE, 4096)).clip(0).astype(np.int32)
+    got = np.asarray(_eikonal_fixed(ax, ay)).astype(np.int64)
+    a, b = np.minimum(ax, ay).astype(np.float64), np.maximum(ax, ay).astype(np.float64)
+    d = np.minimum(b - a, _FIXED_ONE) / _FIXED_ONE
+    want = a + 0.5 * (d + np.sqrt(2.0 - d * d)) * _FIXED_ONE
+    assert np.abs(got - want).max() <= 1.0
+    far = (b - a) >= _FIXED_ONE
+    np.testing.assert_array_equal(got[far], a[far].astype(np.int64) + _FIXED_ONE)
+
+
+def test_geodesic_non_square_and_thin_maps_equal_skfmm():
+    """Shapes where the padded column and both layouts matter (formerly checked bit for bit
+    against the solver before issue 28, tests/maps/before_kernels.py, whose float32 rounding
+    this solver no longer shares)."""
     rng = np.random.default_rng(28)
-    cases = []
-    for shape in [(150, 170), (150, 170), (64, 40), (3, 40), (2, 2)]:
-        if shape == (150, 170):
-            trav = apartment(rng, *shape, min_room=12, door=6, furniture=4)
-        else:
-            trav = rng.random(shape) > 0.2
-        cases.append((trav, random_goal(rng, trav, radius=int(rng.integers(0, 3)))))
-    maze_trav = maze(rng, 150, 170, corridor=8, wall=3)
-    cases.append((maze_trav, random_goal(rng, maze_trav)))
-    for trav, goal in cases:
-        np.testing.assert_array_equal(np.asarray(_geo(trav, goal)), np.asarray(old(trav, goal)))
-    trav, goal = cases[-1]
-    np.testing.assert_array_equal(np.asarray(_geo(trav, goal, max_rounds=2)), np.asarray(old(trav, goal, max_rounds=2)))
+    for shape in [(150, 170), (170, 150), (64, 40), (3, 40), (40, 3), (2, 2), (1, 7)]:
+        trav = rng.random(shape) > 0.2
+        goal = random_goal(rng, trav, radius=int(rng.integers(0, 3)))
+        assert_matches_skfmm(trav, goal)
