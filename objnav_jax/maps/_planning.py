@@ -181,99 +181,132 @@ def _eikonal(ax: jnp.ndarray, ay: jnp.ndarray) -> jnp.ndarray:
     return a + 0.5 * (d + jnp.sqrt(2.0 - d * d))
 
 
-def _eikonal_fixed(ax: jnp.ndarray, ay: jnp.ndarray) -> jnp.ndarray:
-    """:func:`_eikonal` on int32 fixed-point distances (units of 2^-16 cells): the difference
-    b - a (exact, at most one cell) in float32, the increment rounded to the nearest unit and
-    added exactly. d = 1 (a one-sided update) adds exactly one cell."""
-    a = jnp.minimum(ax, ay)
-    d = jnp.minimum(jnp.maximum(ax, ay) - a, _FIXED_ONE).astype(jnp.float32) * np.float32(1.0 / _FIXED_ONE)
+def _relax_fixed(win: jnp.ndarray) -> jnp.ndarray:
+    """:func:`_eikonal` on int32 fixed-point distances (units of 2^-16 cells): new values [B, n]
+    of the middle row of ``win`` [B, 3, n + 2] (rows k - 1, k, k + 1 of a layout, see
+    :func:`_relax`). No mask: walls (obstacles, padding) hold -1, which a signed min keeps and
+    which read as uint32 is the largest value, +inf to the neighbours' unsigned mins (the
+    smaller neighbour is capped at _BIG_FIXED, so a + step stays below 2^31). The difference
+    b - a (exact, at most one cell) goes to float32, the increment is rounded to the nearest
+    unit and added exactly: a one-sided update (d = 1) adds exactly one cell."""
+    n = win.shape[2] - 2
+    u32 = partial(jax.lax.bitcast_convert_type, new_dtype=jnp.uint32)
+    prev, cur, nxt = u32(win[:, 0]), win[:, 1, 1 : n + 1], u32(win[:, 2])
+    ax = jnp.minimum(prev[:, 1 : n + 1], nxt[:, 1 : n + 1])  # column neighbours (i, j -+ 1)
+    ay = jnp.minimum(prev[:, :n], nxt[:, 2:])  # row neighbours (i -+ 1, j)
+    a = jnp.minimum(jnp.minimum(ax, ay), np.uint32(_BIG_FIXED))
+    diff = jax.lax.bitcast_convert_type(jnp.minimum(jnp.maximum(ax, ay) - a, np.uint32(_FIXED_ONE)), jnp.int32)
+    d = diff.astype(jnp.float32) * np.float32(1.0 / _FIXED_ONE)
     step = (d + jnp.sqrt(2.0 - d * d)) * np.float32(_FIXED_ONE // 2) + 0.5  # > 0: the cast floors
-    return a + step.astype(jnp.int32)
+    return jnp.minimum(cur, jax.lax.bitcast_convert_type(a, jnp.int32) + step.astype(jnp.int32))
 
 
-def _relax(buf: jnp.ndarray, active: jnp.ndarray, k, win: jnp.ndarray, update) -> jnp.ndarray:
-    """Relax layout row k of every map of ``buf`` [B, mp + 2, n + 2] (buffer row k + 1) in place,
-    from ``win`` [B, 3, n + 2], copies of layout rows k - 1, k and k + 1 (lanes 0 and n + 1 stand
-    for +inf); active bool [B, mp, n] (the current layout's). Slot [k, i] (cell (i, j), j = (k - i)
-    mod mp) has its column neighbours (i, j -+ 1) at [k -+ 1, i] and its row neighbours
-    (i -+ 1, j) at [k -+ 1, i -+ 1]. The padding column j = mp - 1 stands for +inf, so the wrap
-    j = 0 <-> mp - 1 needs no mask. Everything is read from the copies: a read of ``buf`` itself
-    next to the row write makes LLVM's overlap check fall back to scalar code."""
-    n = buf.shape[2] - 2
+def _relax(win: jnp.ndarray, active: jnp.ndarray, k) -> jnp.ndarray:
+    """New float32 values [B, n] of layout row k from ``win`` [B, 3, n + 2], copies of layout rows
+    k - 1, k and k + 1 (lanes 0 and n + 1 stand for +inf); active bool [B, mp, n] (the current
+    layout's). Slot [k, i] (cell (i, j), j = (k - i) mod mp) has its column neighbours
+    (i, j -+ 1) at [k -+ 1, i] and its row neighbours (i -+ 1, j) at [k -+ 1, i -+ 1]. The
+    padding column j = mp - 1 stands for +inf, so the wrap j = 0 <-> mp - 1 needs no mask."""
+    n = win.shape[2] - 2
     prev, cur, nxt = win[:, 0], win[:, 1, 1 : n + 1], win[:, 2]
     ax = jnp.minimum(prev[:, 1 : n + 1], nxt[:, 1 : n + 1])
     ay = jnp.minimum(prev[:, :n], nxt[:, 2:])
     act = jax.lax.dynamic_index_in_dim(active, k, axis=1, keepdims=False)
-    new = jnp.where(act, jnp.minimum(cur, update(ax, ay)), cur)
-    return jax.lax.dynamic_update_slice(buf, new[:, None, :], (0, k + 1, 1))
+    return jnp.where(act, jnp.minimum(cur, _eikonal(ax, ay)), cur)
 
 
-def _sweeps(buf: jnp.ndarray, active: jnp.ndarray, unroll: int, update) -> jnp.ndarray:
+def _sweeps(buf: jnp.ndarray, relax, unroll: int) -> jnp.ndarray:
     """A forward and a reverse Gauss-Seidel sweep over the layout rows of ``buf`` [B, mp + 2,
-    n + 2] (layout row k at buffer row k + 1; rows 0 and mp + 1 unused), in place.
+    n + 2] (layout row k at buffer row k + 1; rows 0 and mp + 1 unused), in place;
+    ``relax(win, k)`` gives row k's new values.
 
     Cells of one row are independent; each row reads its neighbour rows, the one before updated
     in this sweep, the one after not yet. Across the cyclic wrap (row mp - 1 before row 0) a row
     reads the neighbour as it was before the sweep (information crosses the wrap one sweep
-    late), kept in the loop's carry. Each step reads one window of three rows and writes one
-    row, so XLA:CPU updates the buffer in place (a view of the buffer read after a write to it,
-    or any other read of it inside the loop such as a change flag, even one computed from the
-    window copy, makes it copy the whole buffer every step)."""
+    late), kept in the loop's carry. Each step reads one window of three rows, copied (a read
+    of ``buf`` itself next to the row write makes LLVM's overlap check fall back to scalar
+    code), and writes one row, so XLA:CPU updates the buffer in place (a view of the buffer read
+    after a write to it, or any other use of the window inside the loop such as a change flag,
+    makes it copy the whole buffer every step)."""
+    return _sweep(_sweep(buf, relax, unroll, False), relax, unroll, True)
+
+
+def _sweep(buf, relax, unroll, reverse):
     mp = buf.shape[1] - 2
 
-    def sweep(buf, reverse):
-        def body(t, carry):
-            b, before_first, before_last = carry
-            k = mp - 1 - t if reverse else t
-            win = jax.lax.dynamic_slice_in_dim(b, k, 3, axis=1)  # layout rows k - 1, k, k + 1
-            win = jnp.stack([jnp.where(k == 0, before_last, win[:, 0]), win[:, 1],
-                             jnp.where(k == mp - 1, before_first, win[:, 2])], axis=1)
-            return _relax(b, active, k, win, update), before_first, before_last
+    def body(t, carry):
+        b, before_first, before_last = carry
+        k = mp - 1 - t if reverse else t
+        win = jax.lax.dynamic_slice_in_dim(b, k, 3, axis=1)  # layout rows k - 1, k, k + 1
+        win = jnp.stack([jnp.where(k == 0, before_last, win[:, 0]), win[:, 1],
+                         jnp.where(k == mp - 1, before_first, win[:, 2])], axis=1)
+        b = jax.lax.dynamic_update_slice(b, relax(win, k)[:, None, :], (0, k + 1, 1))
+        return b, before_first, before_last
 
-        carry = (buf, buf[:, 1], buf[:, mp])  # layout rows 0 and mp - 1 before the sweep
-        return jax.lax.fori_loop(0, mp, body, carry, unroll=unroll)[0]
+    carry = (buf, buf[:, 1], buf[:, mp])  # layout rows 0 and mp - 1 before the sweep
+    return jax.lax.fori_loop(0, mp, body, carry, unroll=unroll)[0]
 
-    return sweep(sweep(buf, False), True)
+
+def _lane_sums(bits):
+    return jnp.sum(bits >> 16, axis=1), jnp.sum(bits & 0xFFFF, axis=1)
 
 
 def _solve_in(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int, fixed: bool):
-    """(distances [B, n, m] in the sweeps' number type, where the padded grid's table says) of
-    bool [B, n, m] maps solved together: each loop step relaxes one layout row of every map."""
+    """Distances [B, n, m] in the sweeps' number type (fixed: int32, -1 for walls, _BIG_FIXED
+    unreached; else float32, _BIG for both) of bool [B, n, m] maps solved together: each loop
+    step relaxes one layout row of every map."""
     batch, n, m = trav.shape
     grid_of_a, to_other, buf_a, buf_b = _buffer_tables(n, m)
-    mp = m + 1
-    big, zero = (_BIG_FIXED, np.int32(0)) if fixed else (_BIG, np.float32(0.0))
-    update = _eikonal_fixed if fixed else _eikonal
-    as_int = (lambda x: x) if fixed else partial(jax.lax.bitcast_convert_type, new_dtype=jnp.int32)
 
     def permute(x, table):  # [B, ...] flat through an index table -> [B, *table.shape]
         return x.reshape(batch, -1)[:, table.reshape(-1)].reshape(batch, *table.shape)
 
-    pad = ((0, 0), (0, 0), (0, 1))  # the column j = m: not traversible, +inf
-    active = permute(jnp.pad(trav & ~goal, pad), grid_of_a)  # layout A [B, mp, n]
-    active_frame = jnp.pad(active, ((0, 0), (1, 1), (1, 1)))
-    active_b = permute(active_frame, to_other)[:, 1:-1, 1:-1]
-    actives = jnp.stack([active, active_b])
-    init = jnp.where(jnp.pad(goal, pad), zero, big)
-    buf = jnp.pad(permute(init, grid_of_a), ((0, 0), (1, 1), (1, 1)), constant_values=big)
+    pad = ((0, 0), (0, 0), (0, 1))  # the column j = m: a wall
+    frame = ((0, 0), (1, 1), (1, 1))
+    if fixed:
+        init = jnp.where(goal, np.int32(0), jnp.where(trav, _BIG_FIXED, np.int32(-1)))
+        buf = jnp.pad(permute(jnp.pad(init, pad, constant_values=-1), grid_of_a), frame, constant_values=-1)
+        actives = None
+        as_int = lambda x: x  # noqa: E731
+    else:
+        active = permute(jnp.pad(trav & ~goal, pad), grid_of_a)  # layout A [B, mp, n]
+        active_b = permute(jnp.pad(active, frame), to_other)[:, 1:-1, 1:-1]
+        actives = jnp.stack([active, active_b])
+        init = jnp.where(jnp.pad(goal, pad), np.float32(0.0), _BIG)
+        buf = jnp.pad(permute(init, grid_of_a), frame, constant_values=_BIG)
+        as_int = partial(jax.lax.bitcast_convert_type, new_dtype=jnp.int32)
 
-    def half_round(state):
-        buf, steps, _ = state
-        out = _sweeps(buf, actives[steps % 2], unroll, update)
-        # values only fall (for floats: the bits of non-negative floats order as the floats; an
+    def relax_for(flips):  # the row update of the layout after ``flips`` flips
+        if fixed:
+            return lambda win, k: _relax_fixed(win)
+        act = actives[flips % 2]
+        return lambda win, k: _relax(win, act, k)
+
+    # A half round: a forward and a reverse sweep, then the columns flip (the other two sweep
+    # orders come next). The loop's step is the reverse sweep and flip of one half round and the
+    # forward sweep of the next, which is tested: a sweep that lowers nothing has reached the
+    # fixed point. Only every other step tests (the test needs a copy of the buffer: the sweep
+    # updates it in place), so the loop runs at most one half round past the fixed point.
+    def step(state):
+        out, steps, _ = state
+        buf = permute(_sweep(out, relax_for(steps - 1), unroll, True), to_other)
+        out = _sweep(buf, relax_for(steps), unroll, False)
+        # values only fall (floats: the bits of non-negative floats order as the floats; an
         # integer reduction, which XLA:CPU fuses with the subtraction)
-        changed = jnp.max(as_int(buf) - as_int(out)) > 0
-        # the columns flip: the other two sweep orders come next
-        return permute(out, to_other), steps + 1, changed
+        changed = jax.lax.cond(steps % 2 == 0, lambda b, o: jnp.max(as_int(b) - as_int(o)) > 0,
+                               lambda b, o: jnp.bool_(True), buf, out)
+        return out, steps + 1, changed
 
     def not_done(state):
         _, steps, changed = state
         return changed & (steps < 2 * max_rounds)
 
-    buf, steps, _ = jax.lax.while_loop(not_done, half_round, (buf, jnp.int32(0), jnp.bool_(True)))
-    # after an odd number of half rounds the values are in layout B
-    table = jnp.where(steps % 2 == 1, jnp.asarray(buf_b), jnp.asarray(buf_a))
-    return buf.reshape(batch, -1)[:, table]
+    out = _sweep(buf, relax_for(0), unroll, False)
+    buf, steps, _ = jax.lax.while_loop(not_done, step, (out, jnp.int32(1), jnp.bool_(True)))
+    flips = steps - 1
+    # after an odd number of flips the values are in layout B
+    flat = buf.reshape(batch, -1)
+    return jax.lax.cond(flips % 2 == 1, lambda f: f[:, buf_b], lambda f: f[:, buf_a], flat)
 
 
 def _solve(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int) -> jnp.ndarray:
@@ -288,7 +321,7 @@ def _solve(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int) -
 
     def from_fixed(_):
         dist = fixed.astype(jnp.float32) * np.float32(1.0 / _FIXED_ONE)
-        return jnp.where(fixed >= _LIMIT_FIXED, jnp.float32(jnp.inf), dist)
+        return jnp.where((fixed < 0) | (fixed >= _LIMIT_FIXED), jnp.float32(jnp.inf), dist)
 
     return jax.lax.cond(far, in_float, from_fixed, None)
 

@@ -244,20 +244,38 @@ def test_geodesic_long_path_falls_back_to_float32():
 
 
 def test_geodesic_fixed_point_update_matches_float():
-    """The fixed-point update against the float64 formula: within one unit (2^-16 cells), and a
-    one-sided update (neighbours a cell or more apart) adds exactly one cell."""
-    from objnav_jax.maps._planning import _FIXED_ONE, _eikonal_fixed
+    """The fixed-point row update against the float64 formula: within one unit (2^-16 cells),
+    a one-sided update (neighbours a cell or more apart) adds exactly one cell, walls (-1) stay
+    and read as +inf to their neighbours."""
+    from objnav_jax.maps._planning import _BIG_FIXED, _FIXED_ONE, _relax_fixed
 
     rng = np.random.default_rng(0)
-    ax = rng.integers(0, 20000 * _FIXED_ONE, 4096).astype(np.int32)
-    ay = (ax + rng.integers(-2 * _FIXED_ONE, 2 * _FIXED_ONE, 4096)).clip(0).astype(np.int32)
-    got = np.asarray(_eikonal_fixed(ax, ay)).astype(np.int64)
-    a, b = np.minimum(ax, ay).astype(np.float64), np.maximum(ax, ay).astype(np.float64)
+    n = 4096
+    ax = rng.integers(0, 20000 * _FIXED_ONE, n)
+    ay = (ax + rng.integers(-2 * _FIXED_ONE, 2 * _FIXED_ONE, n)).clip(0)
+    ax[:64], ay[:64] = -1, 5 * _FIXED_ONE  # one neighbour a wall: 6 cells
+    # even lanes i see ax[i] at prev[i + 1] and ay[i] at nxt[i + 2]; the rest are walls (-1)
+    win = np.full((1, 3, n + 2), -1, np.int64)
+    even = np.arange(0, n, 2)
+    win[0, 0, even + 1] = ax[even]
+    win[0, 2, even + 2] = ay[even]
+    win[0, 1, 1:-1] = _BIG_FIXED
+    win[0, 1, 1::64] = -1  # walls stay
+    got = np.asarray(_relax_fixed(win.astype(np.int32)))[0].astype(np.int64)
+    walls = np.zeros(n, bool)
+    walls[::64] = True
+    assert np.all(got[walls] == -1)
+    a = np.minimum(np.where(ax < 0, 2**32, ax), ay).astype(np.float64)
+    b = np.maximum(np.where(ax < 0, 2**32, ax), ay).astype(np.float64)
     d = np.minimum(b - a, _FIXED_ONE) / _FIXED_ONE
     want = a + 0.5 * (d + np.sqrt(2.0 - d * d)) * _FIXED_ONE
-    assert np.abs(got - want).max() <= 1.0
-    far = (b - a) >= _FIXED_ONE
+    check = np.zeros(n, bool)
+    check[even] = True
+    check &= ~walls
+    assert np.abs(got[check] - want[check]).max() <= 1.0
+    far = check & ((b - a) >= _FIXED_ONE)
     np.testing.assert_array_equal(got[far], a[far].astype(np.int64) + _FIXED_ONE)
+    assert np.all(got[check][:20] >= 0) and np.all(got[even[:32]][~walls[even[:32]]] == 6 * _FIXED_ONE)
 
 
 def test_geodesic_non_square_and_thin_maps_equal_skfmm():
