@@ -287,22 +287,27 @@ def _solve_in(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int
     # forward sweep of the next, which is tested: a sweep that lowers nothing has reached the
     # fixed point. Only every other step tests (the test needs a copy of the buffer: the sweep
     # updates it in place), so the loop runs at most one half round past the fixed point.
-    def step(state):
-        out, steps, _ = state
+    def step(out, steps, test: bool):
         buf = permute(_sweep(out, relax_for(steps - 1), unroll, True), to_other)
         out = _sweep(buf, relax_for(steps), unroll, False)
+        if not test:
+            return out, jnp.bool_(True)
         # values only fall (floats: the bits of non-negative floats order as the floats; an
         # integer reduction, which XLA:CPU fuses with the subtraction)
-        changed = jax.lax.cond(steps % 2 == 0, lambda b, o: jnp.max(as_int(b) - as_int(o)) > 0,
-                               lambda b, o: jnp.bool_(True), buf, out)
-        return out, steps + 1, changed
+        return out, jnp.max(as_int(buf) - as_int(out)) > 0
+
+    def two_steps(state):  # the first untested: no copy of its buffer for the test
+        out, steps, _ = state
+        out, _ = step(out, steps, test=False)
+        out, changed = step(out, steps + 1, test=True)
+        return out, steps + 2, changed
 
     def not_done(state):
         _, steps, changed = state
         return changed & (steps < 2 * max_rounds)
 
     out = _sweep(buf, relax_for(0), unroll, False)
-    buf, steps, _ = jax.lax.while_loop(not_done, step, (out, jnp.int32(1), jnp.bool_(True)))
+    buf, steps, _ = jax.lax.while_loop(not_done, two_steps, (out, jnp.int32(1), jnp.bool_(True)))
     flips = steps - 1
     # after an odd number of flips the values are in layout B
     flat = buf.reshape(batch, -1)
