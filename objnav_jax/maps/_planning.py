@@ -52,8 +52,9 @@ _BIG_FIXED = np.int32(2**31 - 2**18)
 _LIMIT_FIXED = np.int32(2**30)
 _BIG = np.float32(1e10)
 
-# Cap on sweep rounds (4 directional sweeps each). 600 x 600 apartments converge in ~5-10
-# rounds, mazes in ~30-40; a field still changing after the cap is an upper bound.
+# Cap on sweep rounds (4 directional sweeps each; the loop tests every other half round, so it
+# may run one half round past the cap). 600 x 600 apartments converge in ~6-8 rounds, mazes in
+# ~30-40; a field still changing after the cap is an upper bound.
 DEFAULT_MAX_ROUNDS = 1000
 
 
@@ -215,8 +216,8 @@ def _relax(win: jnp.ndarray, active: jnp.ndarray, k) -> jnp.ndarray:
     return jnp.where(act, jnp.minimum(cur, _eikonal(ax, ay)), cur)
 
 
-def _sweeps(buf: jnp.ndarray, relax, unroll: int) -> jnp.ndarray:
-    """A forward and a reverse Gauss-Seidel sweep over the layout rows of ``buf`` [B, mp + 2,
+def _sweep(buf: jnp.ndarray, relax, unroll: int, reverse: bool) -> jnp.ndarray:
+    """A Gauss-Seidel sweep (forward or reverse) over the layout rows of ``buf`` [B, mp + 2,
     n + 2] (layout row k at buffer row k + 1; rows 0 and mp + 1 unused), in place;
     ``relax(win, k)`` gives row k's new values.
 
@@ -226,12 +227,8 @@ def _sweeps(buf: jnp.ndarray, relax, unroll: int) -> jnp.ndarray:
     late), kept in the loop's carry. Each step reads one window of three rows, copied (a read
     of ``buf`` itself next to the row write makes LLVM's overlap check fall back to scalar
     code), and writes one row, so XLA:CPU updates the buffer in place (a view of the buffer read
-    after a write to it, or any other use of the window inside the loop such as a change flag,
-    makes it copy the whole buffer every step)."""
-    return _sweep(_sweep(buf, relax, unroll, False), relax, unroll, True)
-
-
-def _sweep(buf, relax, unroll, reverse):
+    after a write to it, any other use of the window inside the loop such as a change flag, an
+    unrolled loop or a step of two rows makes it copy the whole buffer every step)."""
     mp = buf.shape[1] - 2
 
     def body(t, carry):
@@ -247,14 +244,11 @@ def _sweep(buf, relax, unroll, reverse):
     return jax.lax.fori_loop(0, mp, body, carry, unroll=unroll)[0]
 
 
-def _lane_sums(bits):
-    return jnp.sum(bits >> 16, axis=1), jnp.sum(bits & 0xFFFF, axis=1)
-
-
 def _solve_in(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int, fixed: bool):
     """Distances [B, n, m] in the sweeps' number type (fixed: int32, -1 for walls, _BIG_FIXED
-    unreached; else float32, _BIG for both) of bool [B, n, m] maps solved together: each loop
-    step relaxes one layout row of every map."""
+    unreached; else float32, _BIG for both) of bool [B, n, m] maps solved together: each sweep
+    step relaxes one layout row of every map. The grid is padded with a wall column (j = m), so
+    the cyclic layouts' column wrap reads a wall and needs no mask."""
     batch, n, m = trav.shape
     grid_of_a, to_other, buf_a, buf_b = _buffer_tables(n, m)
 
@@ -314,14 +308,24 @@ def _solve_in(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int
     return jax.lax.cond(flips % 2 == 1, lambda f: f[:, buf_b], lambda f: f[:, buf_a], flat)
 
 
-def _solve(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int) -> jnp.ndarray:
-    """geodesic_distance of bool [B, N, M] maps solved together, in fixed point; solved again
-    in float32 when some distance reaches _LIMIT_FIXED (16384 cells: the fixed point's range)."""
-    fixed = _solve_in(trav, goal, max_rounds, unroll, fixed=True)
+def _solve(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int, per_map: bool) -> jnp.ndarray:
+    """geodesic_distance of bool [B, N, M] maps, in fixed point; solved again in float32 when
+    some distance reaches _LIMIT_FIXED (16384 cells: the fixed point's range). ``per_map``: one
+    map after another (``lax.map``: each stops at its own fixed point), else all in one loop.
+    The fallback test and its ``lax.cond`` stay outside the per-map loop (inside, the loop over
+    maps measured 2-3 ms per map slower)."""
+
+    def solve(fixed):
+        run = lambda tg: _solve_in(tg[0], tg[1], max_rounds, unroll, fixed)  # noqa: E731
+        if per_map:
+            return jax.lax.map(lambda tg: run((tg[0][None], tg[1][None]))[0], (trav, goal))
+        return run((trav, goal))
+
+    fixed = solve(True)
     far = jnp.any((fixed >= _LIMIT_FIXED) & (fixed < _BIG_FIXED))
 
     def in_float(_):
-        dist = _solve_in(trav, goal, max_rounds, unroll, fixed=False)
+        dist = solve(False)
         return jnp.where(dist >= 0.5 * _BIG, jnp.float32(jnp.inf), dist)
 
     def from_fixed(_):
@@ -337,15 +341,13 @@ def _geodesic_for(max_rounds: int, unroll: int):
 
     @jax.custom_batching.custom_vmap
     def one(trav, goal):
-        return _solve(trav[None], goal[None], max_rounds, unroll)[0]
+        return _solve(trav[None], goal[None], max_rounds, unroll, per_map=False)[0]
 
     @one.def_vmap
     def batched(axis_size, in_batched, trav, goal):
         trav, goal = with_batch_axis(axis_size, in_batched, (trav, goal))
-        if jax.default_backend() == "cpu":  # one map after another: each stops at its own fixed point
-            solve = lambda tg: _solve(tg[0][None], tg[1][None], max_rounds, unroll)[0]
-            return jax.lax.map(solve, (trav, goal)), True
-        return _solve(trav, goal, max_rounds, unroll), True
+        # on a CPU one map after another: each stops at its own fixed point
+        return _solve(trav, goal, max_rounds, unroll, per_map=jax.default_backend() == "cpu"), True
 
     return one
 
@@ -368,12 +370,16 @@ def geodesic_distance(
     SemExp's masked level set (non-traversible cells masked, goal cells 0): non-traversible,
     non-goal cells and cells not connected to a goal are +inf.
 
-    Fast sweeping: each loop step is a half round, two Gauss-Seidel sweeps (forward and back)
-    over the wrapped anti-diagonals of one cyclic layout, updated in place row by row, then the
-    columns flip (the other two sweep orders come next). Every update reads all four neighbours
-    and only lowers values, so the values reach the greatest fixed point below the start in any
-    update order, and a half round that lowers nothing has reached it: the loop
-    (``lax.while_loop``) ends there, or after ``max_rounds`` rounds. Under ``jax.vmap`` a custom
+    Fast sweeping: Gauss-Seidel sweeps over the wrapped anti-diagonals of one cyclic layout,
+    updated in place row by row, a forward and a reverse sweep per half round, then the columns
+    flip (the other two sweep orders come next). Every update reads all four neighbours and only
+    lowers values, so the values reach the greatest fixed point below the start in any update
+    order, and a sweep that lowers nothing has reached it: the loop (``lax.while_loop``) tests
+    the forward sweep of every other half round and ends at the first that lowers nothing, or
+    after ``max_rounds`` rounds. The sweeps hold int32 fixed-point distances (2^-16 cells: the
+    rounding stays within ~2e-4 cells of scikit-fmm on 600 x 600 apartments, where float32
+    sweeps drifted to 2-3e-3); a field with a distance beyond 16384 cells (past the fixed
+    point's range) is solved again in float32. Under ``jax.vmap`` a custom
     batching rule solves the maps one after another on a CPU (``lax.map``: each stops at its own
     fixed point; a shared sweep loop measured slower per map there) and together elsewhere."""
     check_array("geodesic_distance", "traversible", traversible, _GRID, "mask")

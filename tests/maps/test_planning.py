@@ -241,6 +241,12 @@ def test_geodesic_long_path_falls_back_to_float32():
     goal[0, 0] = True
     ours = assert_matches_skfmm(trav, goal)
     assert ours[-1, -1] > 16384 and np.isfinite(ours).sum() == trav.sum()
+    # in a batch (one map after another on a CPU) the fallback is the whole batch's: the other
+    # map comes in float32 too
+    short = np.ones_like(trav)
+    batched = np.asarray(jax.jit(batched_geodesic_distance)(np.stack([short, trav]), np.stack([goal, goal])))
+    np.testing.assert_array_equal(batched[1], ours)
+    np.testing.assert_allclose(batched[0], np.asarray(_geo(short, goal)), rtol=0, atol=1e-3)
 
 
 def test_geodesic_fixed_point_update_matches_float():
