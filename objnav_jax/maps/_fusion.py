@@ -30,7 +30,6 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax import lax
 
 from objnav_jax.maps._batching import with_batch_axis
@@ -41,8 +40,6 @@ from objnav_jax.maps._state import (
     CATEGORY_OFFSET,
     CURRENT,
     EXPLORED,
-    OBSTACLE,
-    VISITED,
     MapState,
     check_spec,
     check_state,

@@ -27,10 +27,10 @@ from objnav_jax.maps._geometry import grid_pose_to_cell
 __all__ = [
     "DEFAULT_MAX_ROUNDS",
     "MOVE_FORWARD",
-    "PlannerParams",
     "STOP",
     "TURN_LEFT",
     "TURN_RIGHT",
+    "PlannerParams",
     "batched_geodesic_distance",
     "dilate",
     "disk_offsets",
@@ -261,7 +261,7 @@ def _solve_in(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int
         init = jnp.where(goal, np.int32(0), jnp.where(trav, _BIG_FIXED, np.int32(-1)))
         buf = jnp.pad(permute(jnp.pad(init, pad, constant_values=-1), grid_of_a), frame, constant_values=-1)
         actives = None
-        as_int = lambda x: x  # noqa: E731
+        as_int = lambda x: x
     else:
         active = permute(jnp.pad(trav & ~goal, pad), grid_of_a)  # layout A [B, mp, n]
         active_b = permute(jnp.pad(active, frame), to_other)[:, 1:-1, 1:-1]
@@ -316,7 +316,7 @@ def _solve(trav: jnp.ndarray, goal: jnp.ndarray, max_rounds: int, unroll: int, p
     maps measured 2-3 ms per map slower)."""
 
     def solve(fixed):
-        run = lambda tg: _solve_in(tg[0], tg[1], max_rounds, unroll, fixed)  # noqa: E731
+        run = lambda tg: _solve_in(tg[0], tg[1], max_rounds, unroll, fixed)
         if per_map:
             return jax.lax.map(lambda tg: run((tg[0][None], tg[1][None]))[0], (trav, goal))
         return run((trav, goal))
