@@ -15,7 +15,10 @@ from tests.agent.small import small_config
 def _slot():
     cfg = small_config()
     env = ProceduralEnv(cfg, 1)
-    tables, blocked, start, _ = env.episode_arrays(load_episodes(cfg)[0])
+    try:
+        tables, blocked, start, _ = env.episode_arrays(load_episodes(cfg)[0])
+    finally:
+        env.close()
     return core.sim_params(cfg), core.start_state(tables, blocked, start)
 
 
