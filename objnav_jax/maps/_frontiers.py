@@ -131,6 +131,24 @@ def _frontier_bits(free: jnp.ndarray, explored: jnp.ndarray) -> jnp.ndarray:
     return f & e & ~eroded
 
 
+def _running_popcount(bits: jnp.ndarray, block: int = 16) -> jnp.ndarray:
+    """i32 [W]: inclusive running popcount of the stream ``bits`` u32 [W].
+
+    Blocks of ``block`` words are summed by an unrolled chain of column adds ([W / block]
+    vectors) and offset by the running sum of the block totals: on XLA:CPU about 0.6x the
+    time of ``jnp.cumsum``'s associative scan over 11 k words."""
+    words = bits.shape[0]
+    rows = -(-words // block)
+    pc = jnp.pad(lax.population_count(bits).astype(jnp.int32), (0, rows * block - words)).reshape(rows, block)
+    cols = [pc[:, 0]]
+    for j in range(1, block):
+        cols.append(cols[-1] + pc[:, j])
+    within = jnp.stack(cols, axis=1)
+    totals = jnp.cumsum(within[:, -1])
+    offset = jnp.concatenate([jnp.zeros(1, jnp.int32), totals[:-1]])
+    return (within + offset[:, None]).reshape(-1)[:words]
+
+
 def _select_bit(word: jnp.ndarray, rank: jnp.ndarray) -> jnp.ndarray:
     """i32: position of the set bit of u32 ``word`` with ``rank`` (0-based) set bits below it."""
     pos = jnp.zeros_like(rank)
@@ -260,9 +278,8 @@ def _grouped(bits, running, count, shape, cap, max_frontiers, min_size):
     excl = running - pc
     ids = jnp.arange(cap, dtype=jnp.int32)
     in_list = ids < count
-    # Slot -> word: each word marks its first slot, a running max fills the rest.
-    start = jnp.zeros(cap, jnp.int32).at[excl].max(jnp.arange(words, dtype=jnp.int32), mode="drop")
-    word = lax.cummax(start)
+    # Slot -> word: the first word whose running count passes the slot (padding slots: clipped)
+    word = jnp.minimum(jnp.searchsorted(running, ids, side="right", method="scan"), words - 1).astype(jnp.int32)
     lin = word * 32 + _select_bit(bits[word], ids - excl[word])
     lab = _labels(_links(bits, excl, lin, in_list, shape))
     row, col = lin // m, lin % m
@@ -291,7 +308,7 @@ def _components(
 ) -> Frontiers:
     """Frontiers of one map from its frontier bit stream u32 [W]: the first ``max_cells`` cells
     are grouped in the smallest tier that holds them."""
-    running = jnp.cumsum(lax.population_count(bits).astype(jnp.int32))
+    running = _running_popcount(bits)
     total = running[-1]
     bits = _truncate(bits, running, max_cells)
     running = jnp.minimum(running, max_cells)
