@@ -25,6 +25,7 @@ Images                       ``semantic_map_image``, ``value_map_image``, ``lege
 from objnav_jax.maps._checks import MapInputError
 from objnav_jax.maps._frontiers import Frontiers, frontier_cells, frontiers
 from objnav_jax.maps._fusion import batched_fuse, fuse, fuse_reporting
+from objnav_jax.maps._geodesic import batched_geodesic_distance, geodesic_distance
 from objnav_jax.maps._geometry import cell_to_pose_xy, pose_to_cell
 from objnav_jax.maps._images import DEFAULT_PALETTE, Palette, legend, semantic_map_image, value_map_image
 from objnav_jax.maps._planning import (
@@ -33,9 +34,7 @@ from objnav_jax.maps._planning import (
     TURN_LEFT,
     TURN_RIGHT,
     PlannerParams,
-    batched_geodesic_distance,
     dilate,
-    geodesic_distance,
     mark_collision,
     next_action,
     traversible_from_masks,

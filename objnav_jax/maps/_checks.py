@@ -9,7 +9,7 @@ from collections.abc import Sequence
 import jax
 import numpy as np
 
-__all__ = ["MapInputError", "check_array", "check_batch", "check_int", "check_unit_interval"]
+__all__ = ["GRID", "MapInputError", "check_array", "check_batch", "check_int", "check_unit_interval", "same_grid"]
 
 # dtype kinds (numpy's ``dtype.kind`` letters) an argument may have, by name
 _KINDS = {
@@ -20,6 +20,15 @@ _KINDS = {
 }
 
 Dim = tuple[str, int | None]  # (label, size); size None: any size
+
+
+# the dims of one [N, M] map, and of a map the same size as ``of``
+GRID: tuple[Dim, Dim] = (("N", None), ("M", None))
+
+
+def same_grid(of) -> tuple[Dim, Dim]:
+    n, m = np.shape(of)
+    return ("N", n), ("M", m)
 
 
 class MapInputError(ValueError):

@@ -9,7 +9,7 @@ import numpy as np
 
 from objnav_jax.maps import CATEGORY_OFFSET, CURRENT, EXPLORED, OBSTACLE, VISITED, MapSpec
 from objnav_jax.maps._geometry import intrinsics, pixel_rays, pose_to_cell, window_origin
-from objnav_jax.maps._planning import _BIG, _cyclic_tables
+from objnav_jax.maps._geodesic import _BIG, _cyclic_tables
 
 __all__ = ["column_free_depth", "geodesic_distance", "view_cone", "window_update"]
 

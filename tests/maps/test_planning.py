@@ -253,7 +253,7 @@ def test_geodesic_fixed_point_update_matches_float():
     """The fixed-point row update against the float64 formula: within one unit (2^-16 cells),
     a one-sided update (neighbours a cell or more apart) adds exactly one cell, walls (-1) stay
     and read as +inf to their neighbours."""
-    from objnav_jax.maps._planning import _BIG_FIXED, _FIXED_ONE, _relax_fixed
+    from objnav_jax.maps._geodesic import _BIG_FIXED, _FIXED_ONE, _relax_fixed
 
     rng = np.random.default_rng(0)
     n = 4096
