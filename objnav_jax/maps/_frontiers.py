@@ -191,37 +191,41 @@ def _links(
     [C] the cells' linear indices, in_list bool [C] False on padding slots. Slot (up, left,
     down, right) holds that 4-neighbour, else the diagonal (up-left, down-left, down-right,
     up-right) if neither 4-neighbour beside it is set: a dropped diagonal link is bridged by a
-    4-neighbour, so components stay those of the 8-neighbourhood, and the links are symmetric.
-    Each cell reads its 8 neighbours' bits from the stream: gathers over the C listed cells (a
-    few thousand) instead of 8 shifted copies of all W ~ 11 k words (0.96x the op's time)."""
-    m = shape[1]
-    size = bits.shape[0] * 32
-
-    def word(q):  # (stream word, bit) of linear cell q, clipped into the stream
-        q = jnp.clip(q, 0, size - 1)
-        return q >> 5, (q & 31).astype(jnp.uint32)
-
-    def listed(q):  # bool: cell q is listed (False outside the stream)
-        w, b = word(q)
-        return ((bits[w] >> b) & 1).astype(jnp.bool_) & (q >= 0) & (q < size)
+    4-neighbour, so components stay those of the 8-neighbourhood, and the links are symmetric."""
+    n, m = shape
+    first, last, _ = (jnp.asarray(x) for x in _masks(n, m))
+    left, right = _shift(bits, 1) & ~first, _shift(bits, -1) & ~last
+    up, down = _shift(bits, m), _shift(bits, -m)
+    up_left, up_right = _shift(bits, m + 1) & ~first, _shift(bits, m - 1) & ~last
+    down_left, down_right = _shift(bits, 1 - m) & ~first, _shift(bits, -1 - m) & ~last
+    streams = jnp.stack(
+        [
+            up,
+            up_left & ~left & ~up,
+            left,
+            down_left & ~down & ~left,
+            down | (down_right & ~right),
+            right,
+            up_right & ~up & ~right,
+        ],
+        axis=1,
+    )  # u32 [W, 7]
+    b = (lin & 31).astype(jnp.uint32)
+    flag = ((streams[lin >> 5] >> b[:, None]) & 1).astype(jnp.bool_) & in_list[:, None]  # bool [C, 7]
 
     def rank(q):  # list index a cell at linear q (clipped) has or would have
-        w, b = word(q)
-        return excl[w] + lax.population_count(bits[w] & ((jnp.uint32(1) << b) - 1)).astype(jnp.int32)
+        q = jnp.clip(q, 0, bits.shape[0] * 32 - 1)
+        w = q >> 5
+        below = bits[w] & ((jnp.uint32(1) << (q & 31).astype(jnp.uint32)) - 1)
+        return excl[w] + lax.population_count(below).astype(jnp.int32)
 
-    col = lin % m
-    not_first, not_last = (col > 0) & in_list, (col < m - 1) & in_list
-    up, down = listed(lin - m) & in_list, listed(lin + m) & in_list
-    left, right = listed(lin - 1) & not_first, listed(lin + 1) & not_last
-    up_left, up_right = listed(lin - m - 1) & not_first, listed(lin - m + 1) & not_last
-    down_left, down_right = listed(lin + m - 1) & not_first, listed(lin + m + 1) & not_last
     ids = jnp.arange(lin.shape[0], dtype=jnp.int32)
     above, below = rank(lin - m), rank(lin + m)  # up-left = above - 1, up-right = above (no up)
     slots = [
-        jnp.where(up, above, jnp.where(up_left & ~left & ~up, above - 1, ids)),
-        jnp.where(left, ids - 1, jnp.where(down_left & ~down & ~left, below - 1, ids)),
-        jnp.where(down | (down_right & ~right), below, ids),  # down, else down-right (also `below`)
-        jnp.where(right, ids + 1, jnp.where(up_right & ~up & ~right, above, ids)),
+        jnp.where(flag[:, 0], above, jnp.where(flag[:, 1], above - 1, ids)),
+        jnp.where(flag[:, 2], ids - 1, jnp.where(flag[:, 3], below - 1, ids)),
+        jnp.where(flag[:, 4], below, ids),  # down, else down-right (also `below`: no down)
+        jnp.where(flag[:, 5], ids + 1, jnp.where(flag[:, 6], above, ids)),
     ]
     return jnp.stack(slots, axis=1)
 
