@@ -9,7 +9,10 @@ says whether both trees computed the same bits.
 Ops at ``--batches`` (default 1, 8, 32), jitted, after two warm-up calls, median of
 ``--repeats`` calls: ``fuse`` (batched_fuse of 640 x 480 random depth into 600 x 600 maps),
 ``fuse160`` (the same at 160 x 120, the built-in benchmark's frames), ``frontiers`` (vmapped, on
-random 600 x 600 masks), ``geodesic`` (batched_geodesic_distance on random 600 x 600 grids with a
+random 600 x 600 masks: thousands of frontier cells in the first rows, the list always full),
+``frontiers_apartment`` / ``frontiers_maze`` / ``frontiers_open`` (the same op on bench_maps.py's
+layout families explored from random views, from each tree's tests/maps/synthetic_maps.py: the
+same inputs where that file is the same, which ``same_outputs`` shows), ``geodesic`` (batched_geodesic_distance on random 600 x 600 grids with a
 point goal). Both trees must have the public objnav_jax.maps surface of these names. Pin the
 probes to one core with ``--cpu 1`` (``taskset``) for figures less disturbed by other jobs.
 ``--channels`` sets the maps' C for the fuse ops (default 20, HM3D's: 4 + 16 categories; MP3D's
@@ -62,11 +65,22 @@ for b in batches:
             state[0] = maps.batched_fuse(spec, state[0], depth, sem, pose)
             return state[0].grid
         timed(f"{op}_b{b}", fuse)
+    front = jax.jit(jax.vmap(lambda f, e: maps.frontiers(f, e, max_frontiers=32, min_size=5)))
     if "frontiers" in ops:
         explored = jnp.asarray(rng.random((b, 600, 600)) < 0.6)
         free = explored & jnp.asarray(rng.random((b, 600, 600)) < 0.9)
-        front = jax.jit(jax.vmap(lambda f, e: maps.frontiers(f, e, max_frontiers=32, min_size=5)))
         timed(f"frontiers_b{b}", lambda: front(free, explored))
+    for family in ("apartment", "maze", "open"):
+        if f"frontiers_{family}" not in ops:
+            continue
+        sys.path.insert(0, sys.argv[1] + "/tests/maps")
+        import synthetic_maps as sm
+        lay = np.random.default_rng(b)
+        make = {"apartment": sm.apartment, "maze": sm.maze, "open": sm.open_map}[family]
+        trav = [make(lay, 600, 600) for _ in range(b)]
+        seen = [sm.explored_from_views(lay, t, views=int(lay.integers(4, 12)), radius=60) for t in trav]
+        free_l, explored_l = jnp.asarray(np.stack(trav) & np.stack(seen)), jnp.asarray(np.stack(seen))
+        timed(f"frontiers_{family}_b{b}", lambda: front(free_l, explored_l))
     if "geodesic" in ops:
         trav = jnp.asarray(rng.random((b, 600, 600)) < 0.97)
         goal = jnp.zeros((b, 600, 600), bool).at[:, 300, 300].set(True)
