@@ -15,7 +15,7 @@ from objnav_jax.config.sections import SECTIONS, Config, ConfigError, FrozenDict
 __all__ = ["config_to_dict", "dump_config", "load_config", "parse_config"]
 
 
-def check_consistency(cfg: Config, where: str) -> None:
+def _check_consistency(cfg: Config, where: str) -> None:
     if cfg.sim.min_depth_m >= cfg.sim.max_depth_m:
         raise ConfigError(f"{where}: sim.min_depth_m must be below sim.max_depth_m")
     if cfg.map.obstacle_min_height_m >= cfg.map.obstacle_max_height_m:
@@ -75,7 +75,7 @@ def parse_config(raw: Any, where: str = "<config>") -> Config:
     working directory). The selector is not resolved (see :func:`load_config`)."""
     sections, _ = merge([layer_from_mapping(raw, where, Path.cwd())])
     cfg = _build(sections)
-    check_consistency(cfg, where)
+    _check_consistency(cfg, where)
     return cfg
 
 
@@ -87,7 +87,7 @@ def load_config(path: str | Path | list | tuple | None, overrides: list[str] | t
     sections, origin = merge(layers)
     where = ", ".join(str(p) for p in paths) or "<defaults>"
     cfg = _build(sections)
-    check_consistency(cfg, where)
+    _check_consistency(cfg, where)
     return _resolve_selector(cfg, origin, [lay.folder for lay in layers if lay.where != "--set"])
 
 
