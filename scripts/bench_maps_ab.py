@@ -12,8 +12,8 @@ Ops at ``--batches`` (default 1, 8, 32), jitted, after two warm-up calls, median
 random 600 x 600 masks: thousands of frontier cells in the first rows, the list always full),
 ``frontiers_apartment`` / ``frontiers_maze`` / ``frontiers_open`` (the same op on bench_maps.py's
 layout families explored from random views, from each tree's tests/maps/synthetic_maps.py: the
-same inputs where that file is the same, which ``same_outputs`` shows), ``geodesic`` (batched_geodesic_distance on random 600 x 600 grids with a
-point goal). Both trees must have the public objnav_jax.maps surface of these names. Pin the
+same inputs where that file is the same, which ``same_outputs`` shows), ``geodesic``
+(batched_geodesic_distance on random 600 x 600 grids with a point goal). Both trees must have the public objnav_jax.maps surface of these names. Pin the
 probes to one core with ``--cpu 1`` (``taskset``) for figures less disturbed by other jobs.
 ``--channels`` sets the maps' C for the fuse ops (default 20, HM3D's: 4 + 16 categories; MP3D's
 21 goal categories need 30), with semantic ids drawn from 0..C-4; ``--channels-b`` gives B
@@ -51,6 +51,10 @@ def timed(name, f):
     out[name] = float(np.median(times))
     digest[name] = hashlib.sha1(b"".join(np.asarray(x).tobytes() for x in jax.tree.leaves(f()))).hexdigest()[:16]
 
+if any(op.startswith("frontiers_") for op in ops):
+    sys.path.insert(0, sys.argv[1] + "/tests/maps")
+    import synthetic_maps as sm
+
 for b in batches:
     rng = np.random.default_rng(b)
     for op, (w, h) in (("fuse", (640, 480)), ("fuse160", (160, 120))):
@@ -73,8 +77,7 @@ for b in batches:
     for family in ("apartment", "maze", "open"):
         if f"frontiers_{family}" not in ops:
             continue
-        sys.path.insert(0, sys.argv[1] + "/tests/maps")
-        import synthetic_maps as sm
+        # bench_maps.py's _frontier_inputs, written out: older trees lack any shared helper
         lay = np.random.default_rng(b)
         make = {"apartment": sm.apartment, "maze": sm.maze, "open": sm.open_map}[family]
         trav = [make(lay, 600, 600) for _ in range(b)]
