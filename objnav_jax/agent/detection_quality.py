@@ -129,26 +129,27 @@ def quality_update(q: QualityCounts, goal, semantic, instance, labels, k: int = 
     labels i32 [H, W] -> the tally with the frame added, by the same rule as
     ``DetectionTally.add(frame_stats(...))`` (instance ids must be below INSTANCE_ID_LIMIT).
 
-    Two scatter-adds by instance id (pixels, labelled pixels), only in a frame that shows the goal
-    category, replace frame_stats' K passes over the frame; the K largest ids present are kept,
-    as frame_stats keeps them."""
-    n = INSTANCE_ID_LIMIT
-    goal_px = ((semantic == goal) & (instance > 0)).ravel()
-    hit = (labels == goal).ravel()
-    label_frame, truth_frame = hit.any(), goal_px.any()
+    The goal instances in the frame are taken largest id first, one pass over the frame each,
+    until none is left or K were taken (the K largest ids present, as frame_stats keeps them):
+    most frames show none or one or two, so this costs a pass or a few, where frame_stats' scan
+    always makes K and scatter-adds by id cost more than a pass per pixel on a CPU."""
+    goal_px = (semantic == goal) & (instance > 0)
+    hit = labels == goal
+    rest = jnp.where(goal_px, instance, 0)
+    top = rest.max()
+    label_frame, truth_frame = hit.any(), top > 0
 
-    def count(q):
-        ids = jnp.where(goal_px, instance.ravel(), n)  # not a goal pixel: dropped
-        pixels = jnp.zeros(n, jnp.int32).at[ids].add(1, mode="drop")
-        labelled = jnp.zeros(n, jnp.int32).at[jnp.where(hit, ids, n)].add(1, mode="drop")
-        present = pixels > 0
-        from_top = jnp.cumsum(present[::-1].astype(jnp.int32))[::-1]  # present ids >= this one
-        seen = present & (from_top <= k) & (pixels >= min_pixels)
-        return q.in_view | seen, q.labelled | (seen & (labelled > 0))
+    def take(c):
+        rest, top, taken, in_view, labelled = c
+        mine = rest == top
+        seen = jnp.sum(mine, dtype=jnp.int32) >= min_pixels
+        in_view = in_view.at[top].set(in_view[top] | seen)
+        labelled = labelled.at[top].set(labelled[top] | (seen & jnp.any(mine & hit)))
+        rest = jnp.where(mine, 0, rest)
+        return rest, rest.max(), taken + 1, in_view, labelled
 
-    # most frames show no goal pixel: the scatters run only where one is (a cond, not a select,
-    # outside vmap: the rollout's slots run one after another)
-    in_view, labelled = lax.cond(truth_frame, count, lambda q: (q.in_view, q.labelled), q)
+    more = lambda c: (c[1] > 0) & (c[2] < k)
+    _, _, _, in_view, labelled = lax.while_loop(more, take, (rest, top, jnp.int32(0), q.in_view, q.labelled))
     return QualityCounts(
         in_view,
         labelled,

@@ -38,3 +38,22 @@ def test_observe_of_a_non_finite_pose_sees_nothing():
     views, pose = jax.jit(lambda s: core.observe(params, s))(lost)
     assert not np.isfinite(np.asarray(pose)).all()
     assert np.isnan(np.asarray(views.depth)).all()  # fusion ignores NaN depth
+    assert not np.asarray(views.semantic).any() and not np.asarray(views.instance).any()
+
+
+def test_every_image_leaves_the_conditional_as_an_array():
+    """Each image is a result of observe's conditional in the compiled program, so consumers
+    read it instead of recomputing the pixel stage (an image that a branch passes through
+    unchanged is forwarded out of it and fused into every consumer: semantic and instance were,
+    0.6 ms per slot-step in the jitted rollout)."""
+    params, state = _slot()
+
+    def consumers(s):
+        views, _ = core.observe(params, s)
+        return views.depth.sum(), (views.semantic == 3).sum(), (views.semantic == 4).any(), (views.instance > 0).sum()
+
+    hlo = jax.jit(consumers).lower(state).compile().as_text()
+    h, w = np.shape(jax.jit(lambda s: core.observe(params, s)[0].depth)(state))
+    results = [line.split("conditional(")[0] for line in hlo.splitlines() if " conditional(" in line]
+    images = [r.count(f"[{h},{w}]") for r in results]
+    assert max(images, default=0) == 3, results

@@ -97,11 +97,14 @@ def _materialized(views: Views, where: jax.Array) -> tuple[Views, jax.Array]:
     Left to itself XLA:CPU fuses the pixel stage into every consumer in the same program (the
     jitted rollout's map fusion reads depth in four passes) and recomputes it in each: 0.4 ms
     more per slot-step at 160 x 120 (docs/maps-fusion.md). A conditional's result is an array;
-    its other branch (a non-finite pose: NaN depth, which the map ignores) keeps XLA from
-    folding it away. ``lax.optimization_barrier`` does not stop this fusion."""
+    its other branch (a non-finite pose: NaN depth, which the map ignores, and empty labels)
+    keeps XLA from folding it away. Each image must differ between the branches: one passed
+    through unchanged is forwarded out of the conditional and fused again (semantic and
+    instance were, into the map fusion and the detection tally: 0.6 ms more per slot-step).
+    ``lax.optimization_barrier`` does not stop this fusion."""
 
     def unseen(depth, semantic, instance):
-        return jnp.full_like(depth, jnp.nan), semantic, instance
+        return jnp.full_like(depth, jnp.nan), jnp.zeros_like(semantic), jnp.zeros_like(instance)
 
     images = (views.depth, views.semantic, views.instance)
     depth, semantic, instance = lax.cond(jnp.all(jnp.isfinite(where)), lambda *a: a, unseen, *images)
