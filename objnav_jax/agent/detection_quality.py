@@ -65,17 +65,27 @@ class FrameStats(NamedTuple):
 
 
 def _one(k: int, goal, semantic, instance, labels):
+    """One frame: FrameStats' fields for one slot (ids, pixels, labelled i32 [k]; label_frame,
+    truth_frame bool []). The goal instances are taken largest id first, one pass over the frame
+    each, until none is left or k were taken (the rest of the rows stay 0): most frames show
+    none or a few, so this is a pass or a few, not k."""
     goal_px = (semantic == goal) & (instance > 0)
-    rest = jnp.where(goal_px, instance, 0).ravel()
     hit = (labels == goal).ravel()
+    rest = jnp.where(goal_px, instance, 0).ravel()
 
-    def take(rest, _):
-        top = rest.max()
-        mine = (rest == top) & (top > 0)
-        return jnp.where(mine, 0, rest), (top, mine.sum(), (mine & hit).sum())
+    def take(c):
+        i, rest, top, ids, pixels, labelled = c
+        mine = rest == top
+        ids, pixels = ids.at[i].set(top), pixels.at[i].set(jnp.sum(mine, dtype=jnp.int32))
+        labelled = labelled.at[i].set(jnp.sum(mine & hit, dtype=jnp.int32))
+        rest = jnp.where(mine, 0, rest)
+        return i + 1, rest, rest.max(), ids, pixels, labelled
 
-    _, (ids, pixels, labelled) = lax.scan(take, rest, None, length=k)
-    return ids, pixels.astype(jnp.int32), labelled.astype(jnp.int32), hit.any(), goal_px.any()
+    top = rest.max()
+    zeros = jnp.zeros(k, jnp.int32)
+    more = lambda c: (c[0] < k) & (c[2] > 0)
+    _, _, _, ids, pixels, labelled = lax.while_loop(more, take, (jnp.int32(0), rest, top, zeros, zeros, zeros))
+    return ids, pixels, labelled, hit.any(), top > 0
 
 
 @partial(jax.jit, static_argnums=0)
@@ -129,27 +139,12 @@ def quality_update(q: QualityCounts, goal, semantic, instance, labels, k: int = 
     labels i32 [H, W] -> the tally with the frame added, by the same rule as
     ``DetectionTally.add(frame_stats(...))`` (instance ids must be below INSTANCE_ID_LIMIT).
 
-    The goal instances in the frame are taken largest id first, one pass over the frame each,
-    until none is left or K were taken (the K largest ids present, as frame_stats keeps them):
-    most frames show none or one or two, so this costs a pass or a few, where frame_stats' scan
-    always makes K and scatter-adds by id cost more than a pass per pixel on a CPU."""
-    goal_px = (semantic == goal) & (instance > 0)
-    hit = labels == goal
-    rest = jnp.where(goal_px, instance, 0)
-    top = rest.max()
-    label_frame, truth_frame = hit.any(), top > 0
-
-    def take(c):
-        rest, top, taken, in_view, labelled = c
-        mine = rest == top
-        seen = jnp.sum(mine, dtype=jnp.int32) >= min_pixels
-        in_view = in_view.at[top].set(in_view[top] | seen)
-        labelled = labelled.at[top].set(labelled[top] | (seen & jnp.any(mine & hit)))
-        rest = jnp.where(mine, 0, rest)
-        return rest, rest.max(), taken + 1, in_view, labelled
-
-    more = lambda c: (c[1] > 0) & (c[2] < k)
-    _, _, _, in_view, labelled = lax.while_loop(more, take, (rest, top, jnp.int32(0), q.in_view, q.labelled))
+    The frame's goal instances come from the host's per-frame rule itself (``_one``, whose
+    early stop makes most frames a pass or a few); they are added by id."""
+    ids, pixels, labelled, label_frame, truth_frame = _one(k, goal, semantic, instance, labels)
+    seen = (ids > 0) & (pixels >= min_pixels)  # rows past the frame's instances: id 0, never seen
+    in_view = q.in_view.at[ids].max(seen)
+    labelled = q.labelled.at[ids].max(seen & (labelled > 0))
     return QualityCounts(
         in_view,
         labelled,
