@@ -152,3 +152,29 @@ def test_the_rollouts_device_tally_counts_as_the_host_tally():
         got = quality_block(*jax.device_get(device))
         assert got == host.result(), trial
         assert got["goal_instances_in_view"] > 0
+
+
+def test_frame_rows_are_the_k_largest_goal_instances_counted_by_numpy():
+    """frame_stats' rows (which quality_update adds too) against the rule written in numpy: the
+    K largest goal-category instance ids in the frame, their pixels and goal-labelled pixels,
+    zero rows after them; frames of none, a few and more than K instances."""
+    from objnav_jax.agent.detection_quality import MAX_VIEW_INSTANCES as K
+
+    rng = np.random.default_rng(11)
+    for n_instances in (1, 4, 40):
+        inst = (rng.integers(1, n_instances + 1, (6, 24, 32)) * (rng.random((6, 24, 32)) < 0.5)).astype(np.int32)
+        inst[0] = 0  # a frame without the goal
+        sem = np.where(inst % 4 == 0, CHAIR, np.where(inst > 0, BED, 0)).astype(np.int32)
+        labels = np.where(rng.random(sem.shape) < 0.8, sem, 0).astype(np.int32)
+        fs = frame_stats(np.full(6, BED, np.int32), sem, inst, labels)
+        for b in range(6):
+            goal_px = (sem[b] == BED) & (inst[b] > 0)
+            ids = np.unique(inst[b][goal_px])[::-1][:K]
+            want = np.zeros((3, K), np.int32)
+            for j, i in enumerate(ids):
+                mine = goal_px & (inst[b] == i)
+                want[:, j] = i, mine.sum(), (mine & (labels[b] == BED)).sum()
+            got = np.stack([np.asarray(fs.ids)[b], np.asarray(fs.pixels)[b], np.asarray(fs.labelled)[b]])
+            np.testing.assert_array_equal(got, want, err_msg=f"{n_instances} instances, frame {b}")
+            assert bool(np.asarray(fs.truth_frame)[b]) == goal_px.any()
+            assert bool(np.asarray(fs.label_frame)[b]) == (labels[b] == BED).any()
