@@ -10,13 +10,14 @@ unprofiled run's), after a warm-up that compiles every shape. Prints, per part, 
 env-step and its share; "agent host glue" is the rest of ``BatchAgent.act`` (semantics,
 slicing, the host selector, host copies). Then the jitted rollout's fixed stages on one slot
 (render and step, perceive, act, as ms per env-step on one core), whose rest in a real rollout
-is the rules, planning and frontier search.
+is the rules, planning and frontier search (scripts/profile_rollout.py measures those).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -38,9 +39,10 @@ CONFIGS = {"nearest": "configs/selectors/frontier_nearest.yaml", "random": "conf
 TIMED_STEPS = ("_device_step", "_pre_select", "_post_select")  # BatchAgent calls them as loop.<name>
 
 
-def jit_stage_costs(cfg, episode, steps: int = 200) -> dict[str, float]:
-    """ms per env-step of the jitted rollout's fixed stages on one slot (a fori_loop of random
-    actions): render; + perceive; + act. Planning and frontiers are the rest of a real rollout."""
+def jit_stage_costs(cfg, episode, steps: int = 600, rounds: int = 5) -> dict[str, float]:
+    """ms per env-step of the jitted rollout's fixed stages on one slot (a fori_loop of ``steps``
+    random actions): render; + perceive; + act, each the least of ``rounds`` interleaved runs.
+    Planning and frontiers are the rest of a real rollout."""
     import jax.numpy as jnp
     import numpy as np
     from jax import lax
@@ -79,12 +81,17 @@ def jit_stage_costs(cfg, episode, steps: int = 200) -> dict[str, float]:
 
         return run
 
+    names = ("render + step", "kernels.perceive", "kernels.act")
+    runs = [program(stages) for stages in (1, 2, 3)]
+    for run in runs:
+        run(tables, blocked, start).block_until_ready()  # compile
+    best = [math.inf] * len(runs)
+    for _ in range(rounds):  # interleaved: a slow spell of the machine hits every program alike
+        for k, run in enumerate(runs):
+            best[k] = min(best[k], _timed(lambda r=run: r(tables, blocked, start).block_until_ready()))
     out, before = {}, 0.0
-    for stages, name in ((1, "render + step"), (2, "kernels.perceive"), (3, "kernels.act")):
-        run = program(stages)
-        run(tables, blocked, start).block_until_ready()
-        best = min(_timed(lambda: run(tables, blocked, start).block_until_ready()) for _ in range(3))
-        out[name] = round(1000 * best / steps - before, 3)
+    for name, t in zip(names, best):
+        out[name] = round(1000 * t / steps - before, 3)
         before += out[name]
     runner.close()
     return out
