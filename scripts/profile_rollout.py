@@ -95,8 +95,11 @@ def main(argv: list[str] | None = None) -> int:
     compiled, steps = {}, {}
     for variant in VARIANTS:
         t0 = time.perf_counter()
-        with _patched(variant):  # a fresh jit of the same function: traced now, with the patch
-            compiled[variant] = jax.jit(rollout.__wrapped__, static_argnums=0).lower(runner.spec, inputs).compile()
+        def fresh(spec, batch):  # a new function: jax keeps one trace per function, not per jit
+            return rollout.__wrapped__(spec, batch)
+
+        with _patched(variant):  # traced now, with the patch
+            compiled[variant] = jax.jit(fresh, static_argnums=0).lower(runner.spec, inputs).compile()
         steps[variant] = int(np.asarray(compiled[variant](inputs).steps).sum())
         print(json.dumps({"variant": variant, "compile_s": round(time.perf_counter() - t0, 1),
                           "env_steps": steps[variant]}), flush=True)
