@@ -2,10 +2,10 @@
 
 The observation already carries the ground truth (``semantic`` and ``instance`` i32 [B, H, W]);
 the labels are what the agent's map fuses (``gt``: the ground truth itself, ``noisy``,
-``detector``). Per step, :func:`frame_stats` (one jitted call over the batch, O(K * pixels) on
-the arrays already on the device) finds each slot's goal-category instances in the frame and
-how many of their pixels carry the goal label; only K ints per slot come to the host, where a
-:class:`DetectionTally` per episode gathers them (the record's ``detection`` block;
+``detector``). Per step, :func:`frame_stats` (one jitted call over the batch, a pass over the
+pixels per goal instance in view, at most K, on the arrays already on the device) finds each
+slot's goal-category instances in the frame and how many of their pixels carry the goal label;
+only K ints per slot come to the host, where a :class:`DetectionTally` per episode gathers them (the record's ``detection`` block;
 ``eval.failure_causes.pool_detection`` pools the blocks for summary.json). The jitted rollout
 (eval/rollout.py) keeps the same tally on the device (:func:`quality_update`, the same
 per-frame rule), so both drivers write the same block.
@@ -141,10 +141,10 @@ def quality_update(q: QualityCounts, goal, semantic, instance, labels, k: int = 
 
     The frame's goal instances come from the host's per-frame rule itself (``_one``, whose
     early stop makes most frames a pass or a few); they are added by id."""
-    ids, pixels, labelled, label_frame, truth_frame = _one(k, goal, semantic, instance, labels)
+    ids, pixels, labelled_px, label_frame, truth_frame = _one(k, goal, semantic, instance, labels)
     seen = (ids > 0) & (pixels >= min_pixels)  # rows past the frame's instances: id 0, never seen
     in_view = q.in_view.at[ids].max(seen)
-    labelled = q.labelled.at[ids].max(seen & (labelled > 0))
+    labelled = q.labelled.at[ids].max(seen & (labelled_px > 0))
     return QualityCounts(
         in_view,
         labelled,
