@@ -25,24 +25,37 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Self
 
-__all__ = ["LocalHead", "LocalNode", "free_port", "gpus_needed", "ray_session"]
+__all__ = ["LocalHead", "LocalNode", "free_port", "free_ports", "gpus_needed", "ray_session"]
 
 LOOPBACK = "127.0.0.1"
 
 
+def free_ports(n: int) -> list[int]:
+    """``n`` distinct TCP ports on 127.0.0.1 that are free right now.
+
+    The n sockets stay bound until all n ports are chosen: ports chosen one at a time, each
+    socket closed before the next bind, can repeat (the kernel hands a just-freed port out
+    again), and Ray refuses to start when two of its components share a port."""
+    with contextlib.ExitStack() as stack:
+        sockets = [stack.enter_context(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) for _ in range(n)]
+        for s in sockets:
+            s.bind((LOOPBACK, 0))
+        return [s.getsockname()[1] for s in sockets]
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that is free right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((LOOPBACK, 0))
-        return s.getsockname()[1]
+    return free_ports(1)[0]
 
 
-def _loopback_env() -> dict[str, str]:
-    """Environment that keeps a local cluster on 127.0.0.1, off the fixed metrics ports."""
+def _loopback_env(metric_ports: tuple[int, int] | None = None) -> dict[str, str]:
+    """Environment that keeps a local cluster on 127.0.0.1, off the fixed metrics ports (two
+    free ports, or ``metric_ports`` chosen with the cluster's others)."""
+    autoscaler, dashboard = metric_ports or free_ports(2)
     return {
         "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
-        "AUTOSCALER_METRIC_PORT": str(free_port()),
-        "DASHBOARD_METRIC_PORT": str(free_port()),
+        "AUTOSCALER_METRIC_PORT": str(autoscaler),
+        "DASHBOARD_METRIC_PORT": str(dashboard),
     }
 
 
@@ -169,11 +182,16 @@ class LocalHead:
         home, temp_dir = self.base_dir / "home", self.base_dir / "t"
         home.mkdir(parents=True, exist_ok=True)
         bin_dir = str(Path(sys.executable).parent)
-        port, dash = free_port(), free_port()
+        flags = ("--port", "--dashboard-port", "--ray-client-server-port", "--dashboard-agent-listen-port",
+                 "--dashboard-agent-grpc-port", "--runtime-env-agent-port", "--metrics-export-port",
+                 "--node-manager-port", "--object-manager-port")
+        *picked, autoscaler_metric, dashboard_metric = free_ports(len(flags) + 2)  # all distinct
+        ports = dict(zip(flags, picked))
+        port, dash = ports["--port"], ports["--dashboard-port"]
         self.address, self.dashboard_url = f"{LOOPBACK}:{port}", f"http://{LOOPBACK}:{dash}"
         self.env = {
             **os.environ,
-            **_loopback_env(),
+            **_loopback_env((autoscaler_metric, dashboard_metric)),
             "HOME": str(home),
             "PATH": bin_dir + os.pathsep + os.environ.get("PATH", ""),
             "RAY_ADDRESS": self.address,
@@ -191,17 +209,6 @@ class LocalHead:
             stderr=subprocess.DEVNULL,
             timeout=60,
         )
-        ports = {
-            "--port": port,
-            "--dashboard-port": dash,
-            "--ray-client-server-port": free_port(),
-            "--dashboard-agent-listen-port": free_port(),
-            "--dashboard-agent-grpc-port": free_port(),
-            "--runtime-env-agent-port": free_port(),
-            "--metrics-export-port": free_port(),
-            "--node-manager-port": free_port(),
-            "--object-manager-port": free_port(),
-        }
         cmd = [
             *ray_cli,
             "start",
@@ -304,14 +311,9 @@ class LocalNode:
         self.base_dir = Path(self.base_dir)
         self.base_dir.mkdir(parents=True, exist_ok=True)
         env = {**self.head.env, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1"}
-        ports = {
-            "--node-manager-port": free_port(),
-            "--object-manager-port": free_port(),
-            "--dashboard-agent-listen-port": free_port(),
-            "--dashboard-agent-grpc-port": free_port(),
-            "--runtime-env-agent-port": free_port(),
-            "--metrics-export-port": free_port(),
-        }
+        flags = ("--node-manager-port", "--object-manager-port", "--dashboard-agent-listen-port",
+                 "--dashboard-agent-grpc-port", "--runtime-env-agent-port", "--metrics-export-port")
+        ports = dict(zip(flags, free_ports(len(flags))))  # all distinct
         cmd = [
             str(Path(sys.executable).parent / "ray"),
             "start",
