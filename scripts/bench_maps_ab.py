@@ -13,8 +13,8 @@ random 600 x 600 masks: thousands of frontier cells in the first rows, the list 
 ``frontiers_apartment`` / ``frontiers_maze`` / ``frontiers_open`` (the same op on bench_maps.py's
 layout families explored from random views, from each tree's tests/maps/synthetic_maps.py: the
 same inputs where that file is the same, which ``same_outputs`` shows), ``geodesic``
-(batched_geodesic_distance on random 600 x 600 grids with a point goal). Both trees must have the public objnav_jax.maps surface of these names. Pin the
-probes to one core with ``--cpu 1`` (``taskset``) for figures less disturbed by other jobs.
+(batched_geodesic_distance on random 600 x 600 grids with a point goal). Both trees must have
+the public objnav_jax.maps surface of these names. Pin the probes to one core with ``--cpu 1`` (``taskset``) for figures less disturbed by other jobs.
 ``--channels`` sets the maps' C for the fuse ops (default 20, HM3D's: 4 + 16 categories; MP3D's
 21 goal categories need 30), with semantic ids drawn from 0..C-4; ``--channels-b`` gives B
 another C (``--a . --b . --channels 20 --channels-b 30``: what 30 channels cost in one tree).

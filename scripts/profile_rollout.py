@@ -95,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     compiled, steps = {}, {}
     for variant in VARIANTS:
         t0 = time.perf_counter()
+
         def fresh(spec, batch):  # a new function: jax keeps one trace per function, not per jit
             return rollout.__wrapped__(spec, batch)
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Self
 
-__all__ = ["LocalHead", "LocalNode", "free_port", "free_ports", "gpus_needed", "ray_session"]
+__all__ = ["LocalHead", "LocalNode", "free_ports", "gpus_needed", "ray_session"]
 
 LOOPBACK = "127.0.0.1"
 
@@ -41,11 +41,6 @@ def free_ports(n: int) -> list[int]:
         for s in sockets:
             s.bind((LOOPBACK, 0))
         return [s.getsockname()[1] for s in sockets]
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that is free right now."""
-    return free_ports(1)[0]
 
 
 def _loopback_env(metric_ports: tuple[int, int] | None = None) -> dict[str, str]:
