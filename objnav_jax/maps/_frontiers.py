@@ -230,25 +230,28 @@ def _links(
     return jnp.stack(slots, axis=1)
 
 
-def _labels(links: jnp.ndarray) -> jnp.ndarray:
+def _labels(links: jnp.ndarray, count_rounds: bool = False) -> jnp.ndarray | tuple[jnp.ndarray, jnp.ndarray]:
     """i32 [C]: each cell's component label, the smallest list index in its component.
 
     links  i32 [C, L] list index of linked cells (symmetric), else the cell's own.
     FastSV (Zhang et al. 2020): hook each parent and each cell onto the smallest grandparent
-    among the links, then shortcut, until nothing changes (a handful of rounds)."""
+    among the links, then shortcut, until nothing changes (a handful of rounds). With
+    ``count_rounds`` (static; for profiling) returns (labels, rounds i32 []), the last round
+    being the one that changed nothing."""
 
     def step(state):
-        parent, _ = state
+        parent, _, rounds = state
         grand = parent[parent]
         low = jnp.min(grand[links], axis=1)
         new = parent.at[parent].min(low)  # stochastic hooking
         new = jnp.minimum(new, low)  # aggressive hooking
         new = jnp.minimum(new, new[new])  # shortcutting
-        return new, jnp.any(new != parent)
+        return new, jnp.any(new != parent), None if rounds is None else rounds + 1
 
     ids = jnp.arange(links.shape[0], dtype=jnp.int32)
-    parent, _ = lax.while_loop(lambda s: s[1], step, (ids, jnp.bool_(True)))
-    return parent
+    parent, _, rounds = lax.while_loop(
+        lambda s: s[1], step, (ids, jnp.bool_(True), jnp.int32(0) if count_rounds else None))
+    return (parent, rounds) if count_rounds else parent
 
 
 def _top_k(key: jnp.ndarray, k: int) -> jnp.ndarray:
@@ -269,18 +272,25 @@ def _top_k(key: jnp.ndarray, k: int) -> jnp.ndarray:
     return lax.while_loop(more, body, init)[2]
 
 
+def _listed(bits: jnp.ndarray, running: jnp.ndarray, count: jnp.ndarray, ids: jnp.ndarray):
+    """The ``count`` cells of the stream ``bits`` u32 [W] as a list in raster order, one per slot
+    of ``ids`` i32 [C] (0..C-1, C >= count; ``running`` i32 [W] the stream's inclusive running
+    popcount): (excl i32 [W] set bits before each word, lin i32 [C] each slot's linear cell
+    index, in_list bool [C] False on padding slots)."""
+    excl = running - lax.population_count(bits).astype(jnp.int32)
+    # Slot -> word: the first word whose running count passes the slot (padding slots: clipped)
+    word = jnp.minimum(jnp.searchsorted(running, ids, side="right", method="scan"), bits.shape[0] - 1)
+    word = word.astype(jnp.int32)
+    lin = word * 32 + _select_bit(bits[word], ids - excl[word])
+    return excl, lin, ids < count
+
+
 def _grouped(bits, running, count, shape, cap, max_frontiers, min_size):
     """(points f32 [K, 2], sizes i32 [K], valid bool [K]) of the ``count`` <= ``cap`` cells of
     the stream ``bits`` u32 [W] (``running`` i32 [W] its inclusive running popcount)."""
     m = shape[1]
-    words = bits.shape[0]
-    pc = lax.population_count(bits).astype(jnp.int32)
-    excl = running - pc
     ids = jnp.arange(cap, dtype=jnp.int32)
-    in_list = ids < count
-    # Slot -> word: the first word whose running count passes the slot (padding slots: clipped)
-    word = jnp.minimum(jnp.searchsorted(running, ids, side="right", method="scan"), words - 1).astype(jnp.int32)
-    lin = word * 32 + _select_bit(bits[word], ids - excl[word])
+    excl, lin, in_list = _listed(bits, running, count, ids)
     lab = _labels(_links(bits, excl, lin, in_list, shape))
     row, col = lin // m, lin % m
     weight = in_list.astype(jnp.int32)

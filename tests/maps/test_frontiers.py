@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from objnav_jax.maps import MapInputError, frontier_cells, frontiers
-from objnav_jax.maps._frontiers import _frontier_bits, _tiers  # internals: the bit stream and its tiers
+from objnav_jax.maps._frontiers import _frontier_bits, _labels, _tiers  # internals: bit stream, labels, tiers
 from tests.maps.synthetic_maps import apartment, explored_from_views
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
@@ -214,6 +214,20 @@ def test_jit_equals_eager_vmap_equals_loop_no_retrace():
     for b in range(3):
         one = counted(free[b], explored[b])
         chex.assert_trees_all_equal(jax.tree.map(lambda x, b=b: x[b], batched), one)
+
+
+def test_labels_count_their_rounds_and_keep_their_labels():
+    """scripts/profile_frontiers.py counts FastSV's rounds with ``count_rounds``: the labels are
+    the same, and the count includes the last round, the one that changes nothing."""
+    ids = np.arange(6, dtype=np.int32)
+    alone = np.repeat(ids[:, None], 4, axis=1)  # every link to the cell itself: nothing to merge
+    pair = alone.copy()
+    pair[0, 3], pair[1, 1] = 1, 0  # cells 0 and 1 linked (both ways)
+    for links, labels, rounds in ((alone, ids, 1), (pair, [0, 0, 2, 3, 4, 5], 2)):
+        got, counted = jax.jit(lambda x: _labels(x, count_rounds=True))(links)
+        np.testing.assert_array_equal(np.asarray(got), labels)
+        np.testing.assert_array_equal(np.asarray(jax.jit(_labels)(links)), labels)
+        assert int(counted) == rounds
 
 
 def test_bad_input_is_user_error():
