@@ -13,6 +13,15 @@ The rows alternate for ``--rounds`` rounds (the machine is noisy: interleaved, e
 over the rounds is reported, with every round's figure). Reported: env-steps/s (wall), env-steps
 per CPU-second of this process (less sensitive to other jobs on a shared machine), and the load
 average.
+
+A process keeps its speed for its life, and on a shared 2-core VM another process of the same
+code can run 1.5x faster or slower (docs/agent-eval.md). ``--processes N`` runs the whole
+measurement in N fresh processes, one after another, and reports each row's median over them
+with every process's figure and the spread (max / min); a row whose env-steps differ between
+processes (a decision that changed) exits 1.
+
+    .venv/bin/python scripts/bench_e2e.py --selectors --jit-selectors nearest --episodes 16 --warmup 4 \
+        --processes 6 --json results/bench_e2e_processes.json
 """
 
 from __future__ import annotations
@@ -20,7 +29,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -105,7 +116,55 @@ def bench(selector: str, num_envs: int, episodes_n: int, warmup: int, warmup_ste
     }, models
 
 
+def _ratios(rows: list[dict]) -> dict:
+    """{"<sel>_host_over_<jsel>_jit": env-steps/s ratio} of every host row over every jit row."""
+    rate = {(r["selector"], r["rollout"]): r["env_steps_per_s"] for r in rows}
+    return {f"{sel}_host_over_{jsel}_jit": round(rate[sel, "host"] / rate[jsel, "jit"], 3)
+            for sel, host in rate if host == "host" for jsel, jit in rate if jit == "jit"}
+
+
+def _without(argv: list[str], options: tuple[str, ...]) -> list[str]:
+    """``argv`` less each of ``options`` and its value (``--opt value`` or ``--opt=value``)."""
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a in options:
+            skip = True
+        elif not a.startswith(tuple(f"{o}=" for o in options)):
+            out.append(a)
+    return out
+
+
+def across_processes(argv: list[str], processes: int) -> tuple[dict, bool]:
+    """This script's measurement (its arguments ``argv``, less ``--processes``) in ``processes``
+    fresh processes, one after another: (result, whether every row took the same env-steps in
+    every process)."""
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(processes):
+            out = Path(tmp) / f"process_{k}.json"
+            subprocess.run([sys.executable, __file__, *argv, "--processes", "1", "--json", str(out)], check=True)
+            runs.append(json.loads(out.read_text()))
+    sims = [run["simulator_env_steps_per_s"] for run in runs]
+    rows, same = [], True
+    for i, row in enumerate(runs[0]["rows"]):
+        got = [run["rows"][i] for run in runs]
+        rates = [r["env_steps_per_s"] for r in got]
+        same &= len({r["env_steps"] for r in got}) == 1
+        rows.append({**row, "env_steps_per_s": float(np.median(rates)), "processes_env_steps_per_s": rates,
+                     "spread_max_over_min": round(max(rates) / min(rates), 3),
+                     "env_steps_per_cpu_s": float(np.median([r["env_steps_per_cpu_s"] for r in got])),
+                     "agent_ms_per_env_step": round(1000 * (1 / np.median(rates) - 1 / np.median(sims)), 3),
+                     "env_steps_per_process": [r["env_steps"] for r in got]})
+    result = {**runs[0], "processes": processes, "simulator_env_steps_per_s": float(np.median(sims)),
+              "processes_simulator_env_steps_per_s": sims, "rows": rows, "ratios": _ratios(rows),
+              "same_env_steps": same, "per_process": runs}
+    return result, same
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", required=True)
     p.add_argument("--num-envs", type=int, default=16)
@@ -118,7 +177,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jit-selectors", nargs="*", default=["nearest", "random"],
                    help="selectors also timed as jitted rollouts (agent.rollout=jit)")
     p.add_argument("--set", dest="overrides", action="append", default=[], help="extra section.key=value")
+    p.add_argument("--processes", type=int, default=1, help="fresh processes, one after another; medians reported")
     args = p.parse_args(argv)
+    if args.processes < 1:
+        p.error(f"--processes must be at least 1, got {args.processes}")
+    if args.processes > 1:
+        result, same = across_processes(_without(argv, ("--processes", "--json")), args.processes)
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        print(json.dumps({"rows": [{k: r[k] for k in ("selector", "rollout", "env_steps_per_s", "spread_max_over_min")}
+                                   for r in result["rows"]], "same_env_steps": same}), flush=True)
+        return 0 if same else 1
     sim_rate = bench_sim(args.num_envs, args.seed, 1500)
     print(json.dumps({"simulator_env_steps_per_s": round(sim_rate, 1)}), flush=True)
     models = None
@@ -142,9 +211,7 @@ def main(argv: list[str] | None = None) -> int:
         # the agent's share of an env-step: its time per env-step less the simulator's alone
         row["agent_ms_per_env_step"] = round(1000 * (1 / row["env_steps_per_s"] - 1 / sim_rate), 3)
         rows.append(row)
-    by = {(r["selector"], r["rollout"]): r for r in rows}
-    ratios = {f"{sel}_host_over_{jsel}_jit": round(by[sel, "host"]["env_steps_per_s"] / by[jsel, "jit"]["env_steps_per_s"], 3)
-              for sel in args.selectors for jsel in args.jit_selectors if (sel, "host") in by and (jsel, "jit") in by}
+    ratios = _ratios(rows)
     print(json.dumps({"ratios": ratios}), flush=True)
     result = {"cpu_count": os.cpu_count(), "simulator_env_steps_per_s": round(sim_rate, 1), "rounds": args.rounds,
               "episodes": args.episodes, "rows": rows, "ratios": ratios}
