@@ -15,7 +15,7 @@ per CPU-second of this process (less sensitive to other jobs on a shared machine
 average.
 
 A process keeps its speed for its life, and on a shared 2-core VM another process of the same
-code can run 1.5x faster or slower (docs/agent-eval.md). ``--processes N`` runs the whole
+code can run up to 1.65x faster or slower (docs/agent-eval.md). ``--processes N`` runs the whole
 measurement in N fresh processes, one after another, and reports each row's median over them
 with every process's figure and the spread (max / min); a row whose env-steps differ between
 processes (a decision that changed) exits 1.

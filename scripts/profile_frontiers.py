@@ -128,7 +128,7 @@ def profile(family: str, batch: int, repeats: int, seed: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", help="write the result here")
-    p.add_argument("--families", nargs="+", default=["apartment", "maze", "open"])
+    p.add_argument("--families", nargs="+", choices=["apartment", "maze", "open"], default=["apartment", "maze", "open"])
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--repeats", type=int, default=11)
     p.add_argument("--seed", type=int, help="input seed (default: bench_maps.py's for this batch)")
