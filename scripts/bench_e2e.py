@@ -137,9 +137,9 @@ def _without(argv: list[str], options: tuple[str, ...]) -> list[str]:
 
 
 def across_processes(argv: list[str], processes: int) -> tuple[dict, bool]:
-    """This script's measurement (its arguments ``argv``, less ``--processes``) in ``processes``
-    fresh processes, one after another: (result, whether every row took the same env-steps in
-    every process)."""
+    """This script's measurement (its arguments ``argv``, without ``--processes`` and ``--json``)
+    in ``processes`` fresh processes, one after another: (result, whether every row took the same
+    env-steps in every process)."""
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(processes):

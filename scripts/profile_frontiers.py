@@ -36,18 +36,12 @@ sys.path[:0] = [str(ROOT), str(ROOT / "scripts")]
 STAGES = ("bits", "popcount", "compaction", "links", "labels", "components")
 
 
-def _truncated(cap: int):
+def _truncated(bits):
     """Per map, the op's first step on a bit stream u32 [W]: (the stream cut to its first
-    ``cap`` cells, its running popcount i32 [W], the cell count i32 [])."""
-    import jax.numpy as jnp
-
+    DEFAULT_MAX_CELLS cells, its running popcount i32 [W], the cell count i32 [])."""
     from objnav_jax.maps import _frontiers as fr
 
-    def one(bits):
-        running = fr._running_popcount(bits)
-        return fr._truncate(bits, running, cap), jnp.minimum(running, cap), jnp.minimum(running[-1], cap)
-
-    return one
+    return fr._first_cells(bits, fr.DEFAULT_MAX_CELLS)[:3]
 
 
 def _per_map(stage: str, cap: int, shape: tuple[int, int]):
@@ -97,7 +91,7 @@ def profile(family: str, batch: int, repeats: int, seed: int) -> dict:
     cap, keep = caps[common], np.flatnonzero(tier == common)
     free, explored, bits, cells = free[keep], explored[keep], bits[keep], cells[keep]
     batch = len(keep)
-    truncate = jax.jit(lambda b: lax.map(_truncated(cap), b))
+    truncate = jax.jit(lambda b: lax.map(_truncated, b))
     listed = truncate(bits)
     calls = {"bits": (bits_of, (free, explored)), "popcount": (truncate, (bits,)),
              "op": (jax.jit(jax.vmap(frontiers)), (free, explored))}

@@ -313,16 +313,21 @@ def _tiers(max_frontiers: int, max_cells: int) -> list[int]:
     return sorted(c for c in caps if max(_MIN_TIER, max_frontiers) <= c < max_cells) + [max_cells]
 
 
+def _first_cells(bits: jnp.ndarray, max_cells: int):
+    """The stream ``bits`` u32 [W] cut to its first ``max_cells`` cells: (the cut stream, its
+    inclusive running popcount i32 [W], its cell count i32 [], the uncut stream's count i32 [])."""
+    running = _running_popcount(bits)
+    total = running[-1]
+    cut = _truncate(bits, running, max_cells)
+    return cut, jnp.minimum(running, max_cells), jnp.minimum(total, max_cells), total
+
+
 def _components(
     bits: jnp.ndarray, shape: tuple[int, int], max_frontiers: int, min_size: int, max_cells: int
 ) -> Frontiers:
     """Frontiers of one map from its frontier bit stream u32 [W]: the first ``max_cells`` cells
     are grouped in the smallest tier that holds them."""
-    running = _running_popcount(bits)
-    total = running[-1]
-    bits = _truncate(bits, running, max_cells)
-    running = jnp.minimum(running, max_cells)
-    count = jnp.minimum(total, max_cells)
+    bits, running, count, total = _first_cells(bits, max_cells)
     caps = _tiers(max_frontiers, max_cells)
     branches = [
         functools.partial(_grouped, shape=shape, cap=c, max_frontiers=max_frontiers, min_size=min_size)
